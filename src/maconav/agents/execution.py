@@ -1,0 +1,190 @@
+"""The map-based executor: keeps the GeoTopoMap, plans by BFS, explores frontiers.
+
+Planning runs a breadth-first search over (vertex, heading) states of the
+map, so a plan's length counts every action (turns included), exactly as the
+robot pays for it. With a localised target it heads for the nearest free
+vertex next to the target, facing it; otherwise for the cheapest frontier.
+
+>>> from maconav.types import Pose
+>>> executor = MapExecutor()
+>>> executor.reset(Pose(x=0, y=0, theta=0))
+>>> executor.map.stats().vertices
+1
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable, Sequence
+
+from maconav.agents.planning import location_ok
+from maconav.map import CellStatus, GeoTopoMap
+from maconav.types import (
+    Action,
+    ActionOutcome,
+    ActionProposal,
+    OutcomeStatus,
+    Pose,
+    SceneDescription,
+    StepRecord,
+    Subtask,
+)
+
+#: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y).
+_HEADING_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+_OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
+State = tuple[int, int]  # (vertex, heading index)
+
+
+class MapExecutor:
+    """Rule-based control execution over the geometric-topological map."""
+
+    def __init__(self, step: float = 1.0) -> None:
+        self.step = step
+        self.map = GeoTopoMap(step)
+
+    def reset(self, pose: Pose) -> None:
+        self.map = GeoTopoMap(self.step)
+        self.map.add_pose(pose)
+
+    # -- mapping ---------------------------------------------------------------------------
+
+    def update_map(self, pose: Pose, description: SceneDescription, t: int) -> None:
+        """Add the pose and its quadrature candidates, then what the description saw."""
+        self.map.add_pose(pose)
+        self.map.register_candidates(pose)
+        for points, status in (
+            (description.free_space, CellStatus.FREE),
+            (description.passable, CellStatus.PASSABLE),
+            (description.obstacles, CellStatus.OCCUPIED),
+        ):
+            for x, y in points:
+                self.map.mark(x, y, status)
+        for lm in description.landmarks:
+            self.map.add_landmark(lm.x, lm.y, lm.label, lm.color, lm.state, t)
+
+    def observe_outcome(self, proposal: ActionProposal, outcome: ActionOutcome) -> None:
+        if proposal.action is Action.MOVE_FORWARD and outcome.status is OutcomeStatus.BLOCKED:
+            here = self.map.vertex_at(outcome.pose.x, outcome.pose.y)
+            ahead = self._ahead(here, outcome.pose.heading_index())
+            if ahead is not None:
+                self.map.block(here, ahead)
+
+    # -- deciding --------------------------------------------------------------------------
+
+    def choose(self, subtasks: Sequence[Subtask], history: Sequence[StepRecord]) -> Subtask:
+        """The interchangeable subtask whose known target is cheapest to reach."""
+        if len(subtasks) == 1 or not history:
+            return subtasks[0]
+        dist, _ = self._search(self._state(history[-1].outcome.pose))
+        best = subtasks[0]
+        best_cost = math.inf
+        for subtask in subtasks:
+            costs = [dist[g] for g in self._goal_states(subtask) if g in dist]
+            if costs and min(costs) < best_cost:
+                best, best_cost = subtask, min(costs)
+        return best
+
+    def decide(
+        self, subtask: Subtask, description: SceneDescription, history: Sequence[StepRecord]
+    ) -> ActionProposal:
+        return self._plan(subtask, description.pose, forbidden=None)
+
+    def alternative(
+        self,
+        subtask: Subtask,
+        description: SceneDescription,
+        history: Sequence[StepRecord],
+        vetoed: ActionProposal,
+    ) -> ActionProposal:
+        return self._plan(subtask, description.pose, forbidden=vetoed.action)
+
+    def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
+        start = self._state(pose)
+        dist, parent = self._search(start, forbidden)
+        goals = self._goal_states(subtask)
+        phrase = subtask.landmark.phrase()
+        if start in goals:
+            # Facing the target already, but the verifier has not seen an action yet:
+            # an action that keeps the facing (a blocked MoveForward) confirms it.
+            facing_door = self.map.status(self._ahead(*start) or start[0]) is CellStatus.PASSABLE
+            if not facing_door and forbidden is not Action.MOVE_FORWARD:
+                return ActionProposal(action=Action.MOVE_FORWARD, target_vertex=start[0],
+                                      expected=OutcomeStatus.BLOCKED,
+                                      reason=f"facing the {phrase}; confirm by pressing on")
+            goals = set()  # plan a round trip instead
+        reached = [g for g in goals if g in dist and g != start]
+        if reached:
+            goal = min(reached, key=lambda g: (dist[g], g))
+            return self._first_step(start, goal, parent, f"path to the {phrase}")
+        frontiers = {v for v in self.map.frontiers() if v != start[0] or forbidden}
+        options = [(dist[s], s) for s in dist if s[0] in frontiers and s != start]
+        if not options:
+            return ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
+                                  reason=f"nothing left to explore and no {phrase} found")
+        _, goal = min(options)
+        return self._first_step(start, goal, parent, f"exploring for the {phrase}")
+
+    def _first_step(self, start: State, goal: State, parent: dict[State, tuple[State, Action]],
+                    why: str) -> ActionProposal:
+        state = goal
+        action = Action.STOP
+        while state != start:
+            state, action = parent[state]
+        expected = OutcomeStatus.MOVED if action is Action.MOVE_FORWARD else OutcomeStatus.TURNED
+        return ActionProposal(action=action, target_vertex=goal[0], expected=expected,
+                              reason=f"{why} (vertex v{goal[0]})")
+
+    # -- search ----------------------------------------------------------------------------
+
+    def _state(self, pose: Pose) -> State:
+        return self.map.vertex_at(pose.x, pose.y), pose.heading_index()
+
+    def _ahead(self, vertex: int, heading: int) -> int | None:
+        i, j = self.map.lattice(vertex)
+        di, dj = _HEADING_VEC[heading]
+        return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
+
+    def _moves(self, state: State) -> Iterable[tuple[State, Action]]:
+        v, h = state
+        yield (v, (h + 1) % 4), Action.TURN_LEFT
+        yield (v, (h - 1) % 4), Action.TURN_RIGHT
+        i, j = self.map.lattice(v)
+        di, dj = _HEADING_VEC[h]
+        for u in self.map.neighbors(v):
+            if self.map.lattice(u) == (i + di, j + dj):
+                yield (u, h), Action.MOVE_FORWARD
+
+    def _search(
+        self, start: State, forbidden: Action | None = None
+    ) -> tuple[dict[State, int], dict[State, tuple[State, Action]]]:
+        """BFS over (vertex, heading); ``forbidden`` is excluded as the first action."""
+        dist = {start: 0}
+        parent: dict[State, tuple[State, Action]] = {}
+        queue = deque([start])
+        while queue:
+            state = queue.popleft()
+            for nxt, action in self._moves(state):
+                if state == start and action is forbidden:
+                    continue
+                if nxt not in dist:
+                    dist[nxt] = dist[state] + 1
+                    parent[nxt] = (state, action)
+                    queue.append(nxt)
+        return dist, parent
+
+    def _goal_states(self, subtask: Subtask) -> set[State]:
+        """Poses on an open vertex next to a matching landmark, facing it."""
+        spec = subtask.landmark
+        goals = set()
+        for sighting in self.map.landmarks(label=spec.label):
+            x, y = self.map.position(sighting.vertex)
+            if not spec.matches(sighting.label, sighting.color) or not location_ok(spec, x, y):
+                continue
+            i, j = self.map.lattice(sighting.vertex)
+            for h, (di, dj) in enumerate(_HEADING_VEC):
+                stand = self.map.find_vertex((i - di) * self.step, (j - dj) * self.step)
+                if stand is not None and self.map.status(stand) in _OPEN:
+                    goals.add((stand, h))
+        return goals

@@ -1,0 +1,133 @@
+"""The rule-based observer: four semantic views + the subtask → SceneDescription D_t.
+
+It does what the paper's F_Obs does, with rules instead of an MLLM: semantic
+salience filtering against the subtask, traversability per direction, target
+localisation (bearing, distance) and simple spatial relations.
+
+>>> from maconav.types import Pose, View, Views, Direction, Detection
+>>> front = View(direction=Direction.FRONT, yaw=0.0,
+...              detections=[Detection(label="ball", color="red", forward=2, left=0)],
+...              free=[(1.0, 0.0)])
+>>> d = SemanticObserver().describe(Views(pose=Pose(x=0, y=0, theta=0), views=[front]), None)
+>>> d.landmarks[0].x, d.traversable[Direction.FRONT]
+(2.0, True)
+"""
+
+from __future__ import annotations
+
+import math
+
+from maconav.types import (
+    Detection,
+    Direction,
+    Landmark,
+    LandmarkSpec,
+    Pose,
+    SceneDescription,
+    Subtask,
+    Views,
+)
+
+#: Detections that are scenery, not landmarks.
+SCENERY = frozenset({"wall", "floor"})
+
+
+def _to_odometry(pose: Pose, yaw: float, forward: float, left: float) -> tuple[float, float]:
+    x = pose.x + forward * math.cos(yaw) - left * math.sin(yaw)
+    y = pose.y + forward * math.sin(yaw) + left * math.cos(yaw)
+    return round(x, 6) + 0.0, round(y, 6) + 0.0
+
+
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def salience(label: str, color: str | None, spec: LandmarkSpec | None) -> float:
+    """Relevance of a landmark to the subtask: 1 = the target, 0.1 = background."""
+    if spec is None:
+        return 0.3 if label == "door" else 0.1
+    if spec.matches(label, color):
+        return 1.0
+    if spec.label == label:
+        return 0.6
+    if spec.color is not None and spec.color == color:
+        return 0.4
+    return 0.3 if label == "door" else 0.1
+
+
+class SemanticObserver:
+    """Turns semantic detections into a task-oriented description."""
+
+    def __init__(self, step: float = 1.0) -> None:
+        self.step = step
+
+    def describe(self, views: Views, subtask: Subtask | None) -> SceneDescription:
+        pose = views.pose
+        spec = subtask.landmark if subtask is not None else None
+        seen: dict[tuple[float, float], Detection] = {}
+        free: set[tuple[float, float]] = set()
+        for view in views.views:
+            for forward, left in view.free:
+                free.add(_to_odometry(pose, view.yaw, forward, left))
+            for det in view.detections:
+                seen.setdefault(_to_odometry(pose, view.yaw, det.forward, det.left), det)
+        landmarks: list[Landmark] = []
+        obstacles: list[tuple[float, float]] = []
+        passable: list[tuple[float, float]] = []
+        for point, det in sorted(seen.items()):
+            if det.label == "door" and det.state == "open":
+                free.add(point)
+            elif det.label == "door" and det.state == "closed":
+                passable.append(point)
+            else:
+                obstacles.append(point)
+            if det.label in SCENERY:
+                continue
+            dx, dy = point[0] - pose.x, point[1] - pose.y
+            landmarks.append(Landmark(
+                label=det.label, color=det.color, state=det.state, x=point[0], y=point[1],
+                bearing=round(_wrap(math.atan2(dy, dx) - pose.theta), 6) if dx or dy else 0.0,
+                distance=round(math.hypot(dx, dy), 6),
+                salience=salience(det.label, det.color, spec),
+            ))
+        landmarks.sort(key=lambda lm: (-lm.salience, lm.distance, lm.x, lm.y))
+        walkable = free | set(passable)
+        traversable = {
+            d: _to_odometry(pose, pose.theta + d.yaw_offset, self.step, 0.0) in walkable
+            for d in Direction
+        }
+        target = next((lm for lm in landmarks if spec is not None and lm.salience == 1.0), None)
+        return SceneDescription(
+            pose=pose,
+            summary=self._summary(landmarks, target, spec),
+            landmarks=landmarks,
+            obstacles=obstacles,
+            free_space=sorted(free),
+            passable=passable,
+            traversable=traversable,
+            target=target,
+            relations=self._relations(target, landmarks),
+        )
+
+    @staticmethod
+    def _summary(landmarks: list[Landmark], target: Landmark | None,
+                 spec: LandmarkSpec | None) -> str:
+        count = f"{len(landmarks)} landmarks in view"
+        if spec is None:
+            return count
+        if target is None:
+            return f"{count}; no {spec.phrase()} in view"
+        return f"{count}; {target.phrase()} {target.distance:.1f} m away"
+
+    def _relations(self, target: Landmark | None, landmarks: list[Landmark]) -> list[str]:
+        """Spatial relations of the target to its neighbours (within 1.5 δ)."""
+        if target is None:
+            return []
+        out = []
+        for other in landmarks:
+            if other is target:
+                continue
+            gap = math.hypot(other.x - target.x, other.y - target.y)
+            if gap <= 1.5 * self.step:
+                out.append(f"{target.phrase()} is next to the {other.phrase()}")
+        return out

@@ -1,0 +1,188 @@
+"""The rule-based task planner: instruction → landmark-centred subtasks, and verification.
+
+Decomposition understands BabyAI's grammar exactly (``then`` and ``after you``
+order clauses, ``and`` joins clauses that may be done in any order, object
+phrases ``the/a [colour] type [location]``) and splits free English into
+clauses at sequence markers ("then", "after that", "finally", commas before a
+verb), as in the paper's example.
+
+>>> plan = RuleBasedPlanner().decompose(
+...     "go to the red ball and go to a key after you go to the grey door", [])
+>>> [(s.group, s.landmark.phrase()) for s in plan.subtasks]
+[(0, 'grey door'), (1, 'red ball'), (1, 'key')]
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+
+from maconav.agents.protocols import Retrieved
+from maconav.types import (
+    Landmark,
+    LandmarkSpec,
+    Plan,
+    Pose,
+    SceneDescription,
+    StepRecord,
+    Subtask,
+    Verification,
+)
+
+
+class InstructionError(ValueError):
+    """The instruction has no clause the planner can turn into a subtask."""
+
+
+COLOURS = frozenset(
+    "red green blue purple yellow grey gray black white brown orange pink".split()
+)
+_LOCATIONS = {
+    "in front of you": "front",
+    "behind you": "behind",
+    "on your left": "left",
+    "on your right": "right",
+}
+#: Verb phrases that open a navigation clause, longest first, with their canonical verb.
+_VERBS = {
+    "go to": "go to", "walk to": "go to", "head to": "go to", "move to": "go to",
+    "navigate to": "go to", "proceed to": "go to", "get to": "go to", "go over to": "go to",
+    "walk over to": "go to", "reach": "go to", "approach": "go to", "visit": "go to",
+    "finish at": "go to", "stop at": "go to", "end at": "go to", "end up at": "go to",
+    "find": "find", "locate": "find", "look for": "find", "search for": "find",
+    "pass through": "pass through", "go through": "pass through",
+    "walk through": "pass through", "cross": "pass through", "pass": "pass through",
+    "enter": "enter", "go into": "enter", "walk into": "enter",
+}
+_VERB_RE = "|".join(sorted((re.escape(v) for v in _VERBS), key=len, reverse=True))
+_ADVERBS = r"(?:first|then|next|finally|lastly|afterwards|after that|and|now|please)"
+#: Sequence markers between clauses.
+_SEQ_SPLIT = re.compile(
+    rf",?\s*\b(?:and\s+)?(?:then|after that|afterwards|finally|lastly|next)\b\s*,?"
+    rf"|;|\.\s+|,\s*(?=(?:{_ADVERBS}\s+)*(?:{_VERB_RE})\b)"
+)
+_LEADING = re.compile(rf"^(?:{_ADVERBS}\b[\s,]*)+")
+_AND_SPLIT = re.compile(rf"\s+and\s+(?=(?:{_VERB_RE})\b)")
+_AFTER_YOU = re.compile(r"\s+after you\s+")
+_BEFORE_YOU = re.compile(r"\s+before you\s+")
+_RELATION = re.compile(
+    r"\s+(?=(?:by|near|next to|against|between|beside|behind|in front of|on|in|at|under|"
+    r"across from|opposite|with)\s)"
+)
+_ARTICLES = {"the": True, "a": False, "an": False}
+
+
+def parse_object(phrase: str) -> LandmarkSpec:
+    """``"the red ball on your left"`` → LandmarkSpec(label="ball", color="red", location="left")."""
+    text = phrase.strip(" ,.")
+    location = None
+    for words, loc in _LOCATIONS.items():
+        if text.endswith(" " + words):
+            location, text = loc, text[: -len(words) - 1]
+            break
+    head, *relations = _RELATION.split(text, maxsplit=1)
+    tokens = head.split()
+    definite = True
+    if tokens and tokens[0] in _ARTICLES:
+        definite = _ARTICLES[tokens.pop(0)]
+    if not tokens:
+        raise InstructionError(f"no object in {phrase!r}")
+    colours = [t for t in tokens[:-1] if t in COLOURS]
+    label = tokens[-1]
+    words = [t for t in tokens[:-1] if t not in COLOURS] + [r.strip() for r in relations]
+    return LandmarkSpec(
+        label=None if label == "object" else label,
+        color="grey" if colours[:1] == ["gray"] else (colours[0] if colours else None),
+        location=location,
+        definite=definite,
+        words=words,
+    )
+
+
+def _clause(text: str) -> tuple[str, LandmarkSpec] | None:
+    text = _LEADING.sub("", text.strip(" ,.")).strip()
+    match = re.match(rf"({_VERB_RE})\b\s*(.*)$", text)
+    if match is None or not match.group(2):
+        return None
+    return _VERBS[match.group(1)], parse_object(match.group(2))
+
+
+def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
+    """Ordered groups of (clause text, verb, landmark) for one sequential segment."""
+    for pattern, reverse in ((_AFTER_YOU, True), (_BEFORE_YOU, False)):
+        parts = pattern.split(text, maxsplit=1)
+        if len(parts) == 2:
+            first, second = (parts[1], parts[0]) if reverse else parts
+            return _groups(first) + _groups(second)
+    group = []
+    for part in _AND_SPLIT.split(text):
+        parsed = _clause(part)
+        if parsed is not None:
+            group.append((part.strip(" ,."), *parsed))
+    return [group] if group else []
+
+
+def split_instruction(instruction: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
+    """All ordered groups of the instruction (see module docstring)."""
+    text = re.sub(r"\s+", " ", instruction.strip().lower()).rstrip(".!")
+    groups = []
+    for segment in _SEQ_SPLIT.split(text):
+        if segment and segment.strip(" ,"):
+            groups.extend(_groups(segment.strip(" ,")))
+    return groups
+
+
+def front_point(pose: Pose, step: float) -> tuple[float, float]:
+    return (pose.x + step * math.cos(pose.theta), pose.y + step * math.sin(pose.theta))
+
+
+def location_ok(spec: LandmarkSpec, x: float, y: float) -> bool:
+    """BabyAI locations are relative to the start pose, the odometry origin facing +x."""
+    return {
+        None: True, "front": x > 0, "behind": x < 0, "left": y > 0, "right": y < 0,
+    }[spec.location]
+
+
+class RuleBasedPlanner:
+    """Deterministic decomposition and verification, no LLM."""
+
+    def __init__(self, step: float = 1.0, tau: float = 0.95) -> None:
+        self.step = step
+        self.tau = tau
+
+    def decompose(self, instruction: str, hints: Retrieved) -> Plan:
+        groups = split_instruction(instruction)
+        if not groups:
+            raise InstructionError(f"no navigable clause in instruction {instruction!r}")
+        subtasks = [
+            Subtask(index=0, text=text, verb=verb, landmark=spec, group=g)
+            for g, group in enumerate(groups) for text, verb, spec in group
+        ]
+        for i, subtask in enumerate(subtasks):
+            subtask.index = i
+        return Plan(instruction=instruction, subtasks=subtasks)
+
+    def matching(self, subtask: Subtask, landmarks: Sequence[Landmark]) -> list[Landmark]:
+        spec = subtask.landmark
+        return [lm for lm in landmarks
+                if spec.matches(lm.label, lm.color) and location_ok(spec, lm.x, lm.y)]
+
+    def verify(
+        self, subtask: Subtask, description: SceneDescription, history: Sequence[StepRecord]
+    ) -> Verification:
+        """Done when a matching landmark is in the cell right in front of the latest pose."""
+        pose = history[-1].outcome.pose if history else description.pose
+        fx, fy = front_point(pose, self.step)
+        found = self.matching(subtask, description.landmarks)
+        if not found:
+            return Verification(progress=0.0, done=False,
+                                evidence=f"no {subtask.landmark.phrase()} in view")
+        gap = min(math.hypot(lm.x - fx, lm.y - fy) for lm in found)
+        if gap < self.step / 2:
+            return Verification(progress=1.0, done=True,
+                                evidence=f"facing the {subtask.landmark.phrase()}, adjacent")
+        # progress decays with the number of steps still needed to face the target
+        progress = min(self.tau - 0.05, 1.0 / (1.0 + gap / self.step))
+        return Verification(progress=round(progress, 6), done=progress >= self.tau,
+                            evidence=f"{subtask.landmark.phrase()} {gap:.1f} m from the front")

@@ -1,0 +1,315 @@
+"""The Master: an explicit state machine that drives the sub-agents (paper §3.2.1).
+
+The transition table is data: ``TRANSITIONS`` maps each phase to the phases it
+may hand over to, and ``Master`` has one handler per phase. Every transition
+is recorded as a ``TraceEvent`` with the agent that was called and a short
+summary. A step budget ends the episode in FAILED; when the planner reports
+the last subtask done, the Master itself sends Stop.
+
+>>> from maconav.master import TRANSITIONS, Phase
+>>> sorted(p.value for p in TRANSITIONS[Phase.ACTION])
+['EVALUATION', 'FAILED', 'REFLECTION']
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import TypeVar
+
+from pydantic import Field
+
+from maconav.agents.protocols import (
+    Executor,
+    GlobalReflector,
+    LocalReflector,
+    Memory,
+    Observer,
+    Planner,
+)
+from maconav.robots.base import Robot
+from maconav.types import (
+    Action,
+    ActionOutcome,
+    ActionProposal,
+    EpisodeRecord,
+    Model,
+    OutcomeStatus,
+    Plan,
+    Pose,
+    ReflectionEvent,
+    SceneDescription,
+    StepRecord,
+    Subtask,
+    TraceEvent,
+)
+
+
+T = TypeVar("T")
+
+
+class Phase(str, Enum):
+    PLANNING = "PLANNING"
+    PERCEPTION = "PERCEPTION"
+    ACTION = "ACTION"
+    REFLECTION = "REFLECTION"
+    EVALUATION = "EVALUATION"
+    DONE = "DONE"
+    FAILED = "FAILED"
+
+
+TERMINAL = frozenset({Phase.DONE, Phase.FAILED})
+
+#: Which phase may follow which (the paper's coordination loop, plus the budget's FAILED).
+TRANSITIONS: dict[Phase, frozenset[Phase]] = {
+    Phase.PLANNING: frozenset({Phase.PERCEPTION, Phase.FAILED}),
+    Phase.PERCEPTION: frozenset({Phase.ACTION}),
+    Phase.ACTION: frozenset({Phase.EVALUATION, Phase.REFLECTION, Phase.FAILED}),
+    Phase.REFLECTION: frozenset({Phase.PERCEPTION, Phase.FAILED}),
+    Phase.EVALUATION: frozenset({Phase.PERCEPTION, Phase.DONE, Phase.FAILED}),
+}
+
+
+class MasterConfig(Model):
+    """Budget and switches of the coordination loop."""
+
+    max_steps_base: int = Field(default=100, ge=1)
+    max_steps_per_subtask: int = Field(default=150, ge=0)
+    retrieve_k: int = Field(default=3, ge=0)
+    local_reflection: bool = True
+
+
+@dataclass
+class Transition:
+    """What a handler returns: the next phase, who was called, and why."""
+
+    next: Phase
+    agent: str
+    summary: str
+
+
+@dataclass
+class EpisodeState:
+    """The Master's global state S_global for one episode."""
+
+    instruction: str
+    plan: Plan | None = None
+    budget: int = 0
+    group: int = 0
+    done: list[int] = field(default_factory=list)
+    focus: Subtask | None = None
+    description: SceneDescription | None = None
+    proposal: ActionProposal | None = None
+    outcome: ActionOutcome | None = None
+    reflections: list[ReflectionEvent] = field(default_factory=list)
+    actions: int = 0
+    trace: list[TraceEvent] = field(default_factory=list)
+    reason: str = ""
+    view_turns: int = 0
+    wall_env_s: float = 0.0
+    wall_agents_s: float = 0.0
+
+    def pending(self) -> list[Subtask]:
+        assert self.plan is not None
+        groups = self.plan.groups()
+        if self.group >= len(groups):
+            return []
+        return [s for s in groups[self.group] if s.index not in self.done]
+
+
+class Master:
+    """Holds the robot and passes typed messages between the sub-agents."""
+
+    def __init__(
+        self,
+        planner: Planner,
+        observer: Observer,
+        executor: Executor,
+        memory: Memory,
+        local: LocalReflector | None = None,
+        global_reflector: GlobalReflector | None = None,
+        config: MasterConfig | None = None,
+    ) -> None:
+        self.planner = planner
+        self.observer = observer
+        self.executor = executor
+        self.memory = memory
+        self.local = local
+        self.global_reflector = global_reflector
+        self.config = config or MasterConfig()
+        self.handlers: dict[Phase, Callable[[Robot, EpisodeState], Transition]] = {
+            Phase.PLANNING: self._planning,
+            Phase.PERCEPTION: self._perception,
+            Phase.ACTION: self._action,
+            Phase.REFLECTION: self._reflection,
+            Phase.EVALUATION: self._evaluation,
+        }
+
+    # -- the loop ----------------------------------------------------------------------------
+
+    def run(self, robot: Robot, instruction: str) -> Iterator[TraceEvent]:
+        """Run one episode on a reset robot, yielding each transition as it happens.
+
+        The finished ``EpisodeRecord`` is the generator's return value; use
+        ``run_episode`` to get it directly.
+        """
+        state = EpisodeState(instruction=instruction)
+        self.memory.reset(instruction)
+        self.executor.reset(robot.pose())
+        phase = Phase.PLANNING
+        while phase not in TERMINAL:
+            started = time.perf_counter()
+            step = self.handlers[phase](robot, state)
+            if step.next not in TRANSITIONS[phase]:
+                raise RuntimeError(f"illegal transition {phase.value} → {step.next.value}")
+            event = TraceEvent(t=len(self.memory.history), phase=phase.value, next_phase=step.next.value,
+                               agent=step.agent, summary=step.summary)
+            state.trace.append(event)
+            state.wall_agents_s += time.perf_counter() - started
+            yield event
+            phase = step.next
+        state.wall_agents_s -= state.wall_env_s
+        if self.global_reflector is not None:
+            self.memory.store(self.global_reflector.review(
+                self.memory.history, instruction, phase.value))
+        return EpisodeRecord(
+            instruction=instruction, plan=state.plan, steps=list(self.memory.history),
+            trace=state.trace,
+            final_phase=phase.value, reason=state.reason, subtasks_done=state.done,
+            view_turns=state.view_turns, wall_env_s=state.wall_env_s,
+            wall_agents_s=max(state.wall_agents_s, 0.0),
+        )
+
+    def run_episode(self, robot: Robot, instruction: str) -> EpisodeRecord:
+        events = self.run(robot, instruction)
+        while True:
+            try:
+                next(events)
+            except StopIteration as stop:
+                return stop.value  # type: ignore[no-any-return]
+
+    # -- handlers ----------------------------------------------------------------------------
+
+    def _planning(self, robot: Robot, state: EpisodeState) -> Transition:
+        hints = self.memory.retrieve(state.instruction, self.config.retrieve_k)
+        try:
+            state.plan = self.planner.decompose(state.instruction, hints)
+        except ValueError as exc:
+            state.reason = f"planning failed: {exc}"
+            return Transition(Phase.FAILED, "planner", state.reason)
+        if not state.plan.subtasks:
+            state.reason = "the plan has no subtasks"
+            return Transition(Phase.FAILED, "planner", state.reason)
+        cfg = self.config
+        state.budget = cfg.max_steps_base + cfg.max_steps_per_subtask * len(state.plan.subtasks)
+        names = " → ".join(s.landmark.phrase() for s in state.plan.subtasks)
+        return Transition(Phase.PERCEPTION, "planner",
+                          f"{len(state.plan.subtasks)} subtasks: {names}")
+
+    def _perception(self, robot: Robot, state: EpisodeState) -> Transition:
+        pending = state.pending()
+        state.focus = self.executor.choose(pending, self.memory.history)
+        views = self._timed_env(state, robot.observe)
+        state.view_turns += views.turns_used
+        state.description = self.observer.describe(views, state.focus)
+        return Transition(Phase.ACTION, "observer",
+                          f"[s{state.focus.index}] {state.description.to_text()}")
+
+    def _action(self, robot: Robot, state: EpisodeState) -> Transition:
+        assert state.focus is not None and state.description is not None
+        subtask, description, t = state.focus, state.description, len(self.memory.history)
+        self.executor.update_map(description.pose, description, t)
+        proposal = self.executor.decide(subtask, description, self.memory.history)
+        state.reflections = []
+        if self.local is not None and self.config.local_reflection:
+            risk = self.memory.risk(description.to_text())
+            check = self.local.pre_check(proposal, description, subtask, risk, t)
+            state.reflections.append(check)
+            if check.flagged:
+                state.reflections.append(ReflectionEvent(
+                    t=t, kind="veto", flagged=True, action=proposal.action, detail=check.detail))
+                proposal = self.executor.alternative(subtask, description, self.memory.history,
+                                                     proposal)
+                state.reflections.append(ReflectionEvent(
+                    t=t, kind="alternative", flagged=False, action=proposal.action,
+                    detail=proposal.reason))
+        outcome = self._timed_env(state, lambda: robot.execute(proposal.action))
+        self.executor.observe_outcome(proposal, outcome)
+        mismatch = outcome.status is not proposal.expected
+        if self.local is not None and self.config.local_reflection:
+            check = self.local.post_check(proposal, outcome, t)
+            state.reflections.append(check)
+            mismatch = check.flagged
+        self._record(state, proposal, outcome, description.pose)
+        summary = f"{proposal.action.value} → {outcome.status.value}: {proposal.reason}"
+        if proposal.action is Action.STOP:
+            state.reason = f"executor stopped early: {proposal.reason}"
+            return Transition(Phase.FAILED, "executor", summary)
+        if outcome.status is OutcomeStatus.EPISODE_OVER:
+            state.reason = "the robot reported the episode over"
+            return Transition(Phase.FAILED, "executor", summary)
+        if mismatch:
+            return Transition(Phase.REFLECTION, "executor", summary)
+        return Transition(Phase.EVALUATION, "executor", summary)
+
+    def _reflection(self, robot: Robot, state: EpisodeState) -> Transition:
+        assert state.proposal is not None and state.outcome is not None
+        if len(self.memory.history) >= state.budget:
+            return self._out_of_budget(state, "memory")
+        return Transition(Phase.PERCEPTION, "memory",
+                          f"expected {state.proposal.expected.value}, got "
+                          f"{state.outcome.status.value}; map updated, re-deciding")
+
+    def _evaluation(self, robot: Robot, state: EpisodeState) -> Transition:
+        assert state.plan is not None and state.description is not None
+        evidence = []
+        while True:
+            pending = state.pending()
+            for subtask in pending:
+                verdict = self.planner.verify(subtask, state.description, self.memory.history)
+                if verdict.done:
+                    state.done.append(subtask.index)
+                    evidence.append(f"s{subtask.index} done: {verdict.evidence}")
+            if state.pending():
+                break
+            state.group += 1
+            if not state.pending():  # that was the last group: the Master sends Stop
+                assert state.outcome is not None
+                pose = state.outcome.pose
+                outcome = self._timed_env(state, lambda: robot.execute(Action.STOP))
+                proposal = ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
+                                          reason="all subtasks verified done")
+                self._record(state, proposal, outcome, pose)
+                state.reason = "all subtasks done; Stop sent"
+                return Transition(Phase.DONE, "planner", "; ".join(evidence + ["Stop"]))
+        if len(self.memory.history) >= state.budget:
+            return self._out_of_budget(state, "planner")
+        return Transition(Phase.PERCEPTION, "planner", "; ".join(evidence) or "not done yet")
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _out_of_budget(self, state: EpisodeState, agent: str) -> Transition:
+        state.reason = f"step budget of {state.budget} actions exhausted"
+        return Transition(Phase.FAILED, agent, state.reason)
+
+    def _timed_env(self, state: EpisodeState, call: Callable[[], T]) -> T:
+        started = time.perf_counter()
+        try:
+            return call()
+        finally:
+            state.wall_env_s += time.perf_counter() - started
+
+    def _record(self, state: EpisodeState, proposal: ActionProposal,
+                outcome: ActionOutcome, pose: Pose) -> None:
+        assert state.description is not None
+        state.proposal, state.outcome = proposal, outcome
+        step = StepRecord(
+            t=state.actions, pose=pose,
+            subtask=state.focus.index if state.focus else None, action=proposal.action,
+            reason=proposal.reason, outcome=outcome, observation=state.description,
+            map=self.executor.map.stats(), reflections=state.reflections,
+        )
+        state.actions += 1
+        self.memory.record(step)

@@ -1,0 +1,90 @@
+"""The oracle: the minimum number of actions (Stop included) that completes a mission.
+
+A breadth-first search over (cell, heading, verifier progress) in the full
+simulator grid, with the same action model as ``MiniGridRobot`` (MoveForward
+through a closed unlocked door is one action; a blocked MoveForward leaves the
+pose unchanged but the verifier still looks at the front cell) and the same
+progress rule as the judge. Its length is L* for SPL.
+
+>>> from maconav.tasks.suites import get_suite
+>>> robot = get_suite("chain-3").make_robot(0)
+>>> _ = robot.reset()
+>>> plan = shortest_plan(robot.judge)
+>>> plan[-1].value
+'Stop'
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from minigrid.core.world_object import Door
+
+from maconav.robots.minigrid import MiniGridJudge
+from maconav.types import Action
+
+_DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+_MOVES = (Action.TURN_LEFT, Action.TURN_RIGHT, Action.MOVE_FORWARD)
+
+
+class OracleError(RuntimeError):
+    """The mission cannot be completed from the start (should never happen for our suites)."""
+
+
+def _passable(judge: MiniGridJudge) -> set[tuple[int, int]]:
+    grid = judge.env.grid
+    cells = set()
+    for j in range(grid.height):
+        for i in range(grid.width):
+            obj = grid.get(i, j)
+            if obj is None or obj.type in ("floor", "goal") or (
+                isinstance(obj, Door) and not obj.is_locked
+            ):
+                cells.add((i, j))
+    return cells
+
+
+def shortest_plan(judge: MiniGridJudge) -> list[Action]:
+    """The actions of one shortest successful episode from the judge's start state."""
+    passable = _passable(judge)
+    size = judge.cell_size
+    groups = sorted({k.group for k in judge.key_points})
+    members = [[i for i, k in enumerate(judge.key_points) if k.group == g] for g in groups]
+    cells = [{(round(x / size), round(y / size)) for x, y in k.cells} for k in judge.key_points]
+
+    def advance(gi: int, mask: int, front: tuple[int, int]) -> tuple[int, int]:
+        while gi < len(groups):
+            for bit, kp in enumerate(members[gi]):
+                if front in cells[kp]:
+                    mask |= 1 << bit
+            if mask != (1 << len(members[gi])) - 1:
+                break
+            gi, mask = gi + 1, 0
+        return gi, mask
+
+    start = (judge.start_pos[0], judge.start_pos[1], judge.start_dir, 0, 0)
+    parent: dict[tuple[int, ...], tuple[tuple[int, ...], Action] | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        state = queue.popleft()
+        x, y, d, gi, mask = state
+        if gi == len(groups):
+            actions = [Action.STOP]
+            while parent[state] is not None:
+                state, action = parent[state]  # type: ignore[misc]
+                actions.append(action)
+            return actions[::-1]
+        for action in _MOVES:
+            nx, ny, nd = x, y, d
+            if action is Action.TURN_LEFT:
+                nd = (d - 1) % 4
+            elif action is Action.TURN_RIGHT:
+                nd = (d + 1) % 4
+            elif (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1]) in passable:
+                nx, ny = x + _DIR_VEC[d][0], y + _DIR_VEC[d][1]
+            front = (nx + _DIR_VEC[nd][0], ny + _DIR_VEC[nd][1])
+            nxt = (nx, ny, nd, *advance(gi, mask, front))
+            if nxt not in parent:
+                parent[nxt] = (state, action)
+                queue.append(nxt)
+    raise OracleError("no action sequence completes the mission from the start")

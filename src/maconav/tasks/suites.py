@@ -1,0 +1,104 @@
+"""The suites registry: named families of seeded episodes.
+
+Episode ``i`` of a suite uses seed ``seed_offset + i``.
+
+>>> get_suite("chain-3").name
+'chain-3'
+>>> sorted(list_suites())[:2]
+['babyai-gotoseq', 'chain-3']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import minigrid  # noqa: F401  (registers the BabyAI environments)
+from minigrid.minigrid_env import MiniGridEnv
+
+from maconav.robots.minigrid import MiniGridRobot, UnsupportedMissionError
+from maconav.tasks.levels import ChainLevel
+
+BABYAI_PREFIX = "babyai:"
+_PROBE_SEEDS = (0, 1, 2)
+
+
+class UnknownSuiteError(KeyError):
+    """A suite name that the registry does not know."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, seeded family of MiniGrid episodes."""
+
+    name: str
+    description: str
+    make_env: Callable[[], MiniGridEnv]
+    cell_size: float = 1.0
+
+    def make_robot(self, seed: int, include_rgb: bool = False) -> MiniGridRobot:
+        return MiniGridRobot(self.make_env(), seed=seed, cell_size=self.cell_size,
+                             include_rgb=include_rgb)
+
+    def seeds(self, episodes: int, seed_offset: int = 0) -> list[int]:
+        if episodes < 0 or seed_offset < 0:
+            raise ValueError("episodes and seed offset must be non-negative")
+        return [seed_offset + i for i in range(episodes)]
+
+
+_REGISTRY: dict[str, Suite] = {}
+
+
+def register_suite(suite: Suite) -> Suite:
+    if suite.name in _REGISTRY:
+        raise ValueError(f"suite {suite.name!r} is already registered")
+    _REGISTRY[suite.name] = suite
+    return suite
+
+
+def list_suites() -> list[str]:
+    return list(_REGISTRY)
+
+
+def _babyai_env(env_id: str) -> Callable[[], MiniGridEnv]:
+    def make() -> MiniGridEnv:
+        return gym.make(env_id).unwrapped  # type: ignore[return-value]
+    return make
+
+
+def _babyai_suite(env_id: str) -> Suite:
+    if env_id not in gym.registry or not env_id.startswith("BabyAI-"):
+        raise UnknownSuiteError(
+            f"unknown BabyAI level {env_id!r}: expected a registered id like "
+            "'BabyAI-GoToLocal-v0'"
+        )
+    suite = Suite(name=BABYAI_PREFIX + env_id, description=f"BabyAI level {env_id}",
+                  make_env=_babyai_env(env_id))
+    for seed in _PROBE_SEEDS:  # a level that needs pickup or keys fails here, by name
+        try:
+            suite.make_robot(seed).reset()
+        except UnsupportedMissionError as exc:
+            raise UnsupportedMissionError(f"{env_id}: {exc}") from None
+    return suite
+
+
+def get_suite(name: str) -> Suite:
+    """Look a suite up by name; ``babyai:<env id>`` works for any go-to BabyAI level."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if name.startswith(BABYAI_PREFIX):
+        return _babyai_suite(name[len(BABYAI_PREFIX):])
+    known = ", ".join(sorted(_REGISTRY))
+    raise UnknownSuiteError(f"unknown suite {name!r}; known suites: {known}, or babyai:<env id>")
+
+
+register_suite(Suite("babyai-gotoseq", "BabyAI-GoToSeq-v0: sequences of go-to clauses, 3×3 rooms",
+                     _babyai_env("BabyAI-GoToSeq-v0")))
+register_suite(Suite("chain-3", "ordered chain of 3 uniquely described targets, 3×3 rooms",
+                     lambda: ChainLevel(num_targets=3)))
+register_suite(Suite("chain-5", "ordered chain of 5 uniquely described targets, 3×3 rooms",
+                     lambda: ChainLevel(num_targets=5)))

@@ -1,0 +1,352 @@
+"""The shared vocabulary: pydantic models that cross a boundary between roles.
+
+Every message the Master passes between the robot and the agents is one of
+these models, so traces are serialisable and agents are swappable.
+
+Frames and units: poses live in the robot's own odometry frame (origin at the
+start, ``theta`` counter-clockwise from +x, radians); distances are metres.
+Egocentric offsets are ``(forward, left)`` in metres from the camera.
+
+>>> Pose(x=0, y=0, theta=0).heading_index()
+0
+>>> Action.MOVE_FORWARD.value
+'MoveForward'
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Model(BaseModel):
+    """Base for all maconav data: strict about unknown fields."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class Action(str, Enum):
+    """The paper's action space A = {MoveForward, TurnLeft 90°, TurnRight 90°, Stop}."""
+
+    MOVE_FORWARD = "MoveForward"
+    TURN_LEFT = "TurnLeft"
+    TURN_RIGHT = "TurnRight"
+    STOP = "Stop"
+
+
+class Direction(str, Enum):
+    """A quadrature direction relative to the robot's heading (paper i = 0..3)."""
+
+    FRONT = "front"
+    RIGHT = "right"
+    BACK = "back"
+    LEFT = "left"
+
+    @property
+    def index(self) -> int:
+        return _DIRECTION_ORDER.index(self)
+
+    @property
+    def yaw_offset(self) -> float:
+        """Angle of this direction relative to the heading: θ − i·π/2."""
+        return -self.index * math.pi / 2
+
+
+_DIRECTION_ORDER = [Direction.FRONT, Direction.RIGHT, Direction.BACK, Direction.LEFT]
+
+
+class Pose(Model):
+    """p_t = (x, y, θ) in the odometry frame."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    x: float
+    y: float
+    theta: float = Field(description="heading in radians, counter-clockwise from +x")
+
+    def heading_index(self) -> int:
+        """The heading snapped to a quadrant: 0 = +x, 1 = +y, 2 = −x, 3 = −y."""
+        return round(self.theta / (math.pi / 2)) % 4
+
+
+# --------------------------------------------------------------------------- perception
+
+
+class Detection(Model):
+    """One thing seen in one view, in the camera's egocentric frame."""
+
+    label: str = Field(description="category: ball, box, key, door, wall, chair, …")
+    color: str | None = None
+    state: str | None = Field(default=None, description="e.g. open / closed / locked for doors")
+    forward: float = Field(description="metres ahead of the camera")
+    left: float = Field(description="metres to the camera's left")
+
+    def phrase(self) -> str:
+        words = [w for w in (self.state if self.label == "door" else None, self.color) if w]
+        return " ".join([*words, self.label])
+
+
+class View(Model):
+    """What one camera direction captured: detections, seen floor, optionally pixels."""
+
+    direction: Direction
+    yaw: float = Field(description="absolute camera heading in the odometry frame, radians")
+    detections: list[Detection] = Field(default_factory=list)
+    free: list[tuple[float, float]] = Field(
+        default_factory=list, description="(forward, left) floor points seen as walkable"
+    )
+    rgb_png: bytes | None = Field(default=None, description="PNG image, when requested")
+
+
+class Views(Model):
+    """The four cardinal views captured at one pose (front, right, back, left)."""
+
+    pose: Pose
+    views: list[View]
+    turns_used: int = Field(default=0, description="in-place turns the capture cost the robot")
+
+    def by_direction(self, direction: Direction) -> View:
+        for view in self.views:
+            if view.direction == direction:
+                return view
+        raise KeyError(f"no {direction.value} view captured")
+
+
+class Landmark(Model):
+    """A localised object in the odometry frame, as the observer describes it."""
+
+    label: str
+    color: str | None = None
+    state: str | None = None
+    x: float
+    y: float
+    bearing: float = Field(description="radians relative to the heading, counter-clockwise")
+    distance: float = Field(description="metres from the robot")
+    salience: float = Field(ge=0.0, le=1.0, description="relevance to the current subtask")
+
+    def phrase(self) -> str:
+        return " ".join(w for w in (self.color, self.label) if w)
+
+
+class SceneDescription(Model):
+    """D_t: the task-oriented description (paper eq. D_t = F_Obs(P_t, s_current))."""
+
+    pose: Pose
+    summary: str = Field(description="M_t: a short global context phrase")
+    landmarks: list[Landmark] = Field(
+        default_factory=list, description="most salient first (semantic salience filtering)"
+    )
+    obstacles: list[tuple[float, float]] = Field(
+        default_factory=list, description="odometry-frame points seen as not walkable"
+    )
+    free_space: list[tuple[float, float]] = Field(
+        default_factory=list, description="odometry-frame points seen as walkable"
+    )
+    passable: list[tuple[float, float]] = Field(
+        default_factory=list,
+        description="odometry-frame points that block sight but can be passed (closed doors)",
+    )
+    traversable: dict[Direction, bool] = Field(
+        default_factory=dict, description="can the robot move one step in this direction"
+    )
+    target: Landmark | None = Field(default=None, description="the subtask's target, if seen")
+    relations: list[str] = Field(default_factory=list)
+
+    def to_text(self) -> str:
+        """A compact rendering for prompts and traces."""
+        ways = ", ".join(d.value for d, ok in self.traversable.items() if ok) or "none"
+        parts = [self.summary, f"open directions: {ways}"]
+        if self.target is not None:
+            parts.append(
+                f"target {self.target.phrase()} at {self.target.distance:.1f} m, "
+                f"bearing {math.degrees(self.target.bearing):.0f}°"
+            )
+        parts.extend(self.relations[:3])
+        return "; ".join(parts)
+
+
+# --------------------------------------------------------------------------- planning
+
+
+class LandmarkSpec(Model):
+    """What a subtask's landmark must look like (parsed from the instruction)."""
+
+    label: str | None = Field(default=None, description="category, None = any object")
+    color: str | None = None
+    location: str | None = Field(
+        default=None, description="left/right/front/behind relative to the start pose"
+    )
+    definite: bool = Field(default=True, description="'the X' (one object) vs 'a X' (any)")
+    words: list[str] = Field(default_factory=list, description="other descriptive words")
+
+    def matches(self, label: str, color: str | None) -> bool:
+        if self.label is not None and self.label != "object" and label != self.label:
+            return False
+        return self.color is None or color == self.color
+
+    def phrase(self) -> str:
+        words = [self.color, self.label or "object"]
+        return " ".join(w for w in words if w)
+
+
+class Subtask(Model):
+    """s_i: one landmark-centred step of the plan."""
+
+    index: int
+    text: str = Field(description="the clause of the instruction this came from")
+    verb: str = Field(default="go to", description="go to / pass through / find / enter")
+    landmark: LandmarkSpec
+    group: int = Field(
+        description="subtasks sharing a group may be done in any order; groups go in order"
+    )
+
+
+class Plan(Model):
+    """S = {s_1..s_k}: the ordered decomposition of the instruction."""
+
+    instruction: str
+    subtasks: list[Subtask]
+
+    def groups(self) -> list[list[Subtask]]:
+        out: dict[int, list[Subtask]] = {}
+        for subtask in self.subtasks:
+            out.setdefault(subtask.group, []).append(subtask)
+        return [out[g] for g in sorted(out)]
+
+
+class Verification(Model):
+    """φ_t = V(s_i, O_t, H_t) with the evidence it rests on."""
+
+    progress: float = Field(ge=0.0, le=1.0)
+    done: bool
+    evidence: str
+
+
+# --------------------------------------------------------------------------- acting
+
+
+class OutcomeStatus(str, Enum):
+    MOVED = "moved"
+    TURNED = "turned"
+    BLOCKED = "blocked"
+    STOPPED = "stopped"
+    EPISODE_OVER = "episode_over"
+
+
+class ActionProposal(Model):
+    """What the executor wants to do next, and what it expects to happen."""
+
+    action: Action
+    target_vertex: int | None = Field(default=None, description="map vertex aimed at")
+    expected: OutcomeStatus
+    reason: str
+
+
+class ActionOutcome(Model):
+    """What the robot reports after executing one action."""
+
+    action: Action
+    status: OutcomeStatus
+    pose: Pose
+
+
+class ReflectionEvent(Model):
+    """A local-reflection check, veto, alternative or outcome comparison."""
+
+    t: int
+    kind: str = Field(description="pre_check / veto / alternative / post_check / rollback")
+    flagged: bool
+    detail: str
+    action: Action | None = None
+
+
+class RiskAlert(Model):
+    """Sim(Ψ(F_t), Ψ(F_err)) > τ_risk: a past failure resembles the present."""
+
+    experience_id: str
+    similarity: float
+    advice: str
+
+
+class MapStats(Model):
+    """A compact summary of M_t kept in every history entry."""
+
+    vertices: int
+    edges: int
+    blocked_edges: int
+    frontiers: int
+    landmarks: int
+
+
+class StepRecord(Model):
+    """One entry of H = {(t, s_t, a_t, O_t, M_t)} (paper, Memory Agent)."""
+
+    t: int
+    pose: Pose = Field(description="s_t: the pose before the action")
+    subtask: int | None = Field(description="index of the focused subtask")
+    action: Action
+    reason: str
+    outcome: ActionOutcome
+    observation: SceneDescription = Field(description="O_t")
+    map: MapStats = Field(description="M_t, summarised")
+    reflections: list[ReflectionEvent] = Field(default_factory=list)
+
+
+class Experience(Model):
+    """e_k = ⟨ID, F, T, I⟩ with I = (F_err, a_err, cause, a_corr)."""
+
+    id: str
+    features: str = Field(description="F: scene semantics as text (instruction, landmarks)")
+    trajectory: list[tuple[float, float, str]] = Field(
+        default_factory=list, description="T: (x, y, action) context"
+    )
+    f_err: str
+    a_err: str
+    cause: str
+    a_corr: str
+
+
+class Usage(Model):
+    """LLM cost accounting (filled by LLM backends; zero for rule-based agents)."""
+
+    calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+class TraceEvent(Model):
+    """One phase transition of the Master's state machine."""
+
+    t: int
+    phase: str
+    next_phase: str
+    agent: str
+    summary: str
+
+
+class EpisodeRecord(Model):
+    """What the agents side knows about an episode: no ground truth in here."""
+
+    instruction: str
+    plan: Plan | None
+    steps: list[StepRecord]
+    trace: list[TraceEvent]
+    final_phase: str
+    reason: str = Field(description="why the episode ended")
+    subtasks_done: list[int]
+    view_turns: int = 0
+    usage: Usage = Field(default_factory=Usage)
+    wall_env_s: float = 0.0
+    wall_agents_s: float = 0.0
+    wall_llm_s: float = 0.0
+    extra: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def num_actions(self) -> int:
+        return len(self.steps)
