@@ -184,11 +184,15 @@ def test_reflection_ratios() -> None:
     r2 = ReflectionCounts(flagged_steps=2, real_flags=2)
     s = suite_metrics([em(NL=10, reflection=r1), em(NL=30, reflection=r2)])
     assert (s.EDR, s.RA, s.RSR, s.MRA) == (0.1, 0.75, 0.5, None)
-    # No flags at all: EDR = 0/40 = 0; RA = 0/0 -> None.
-    s0 = suite_metrics([em(NL=10), em(NL=30)])
+    # Measured, but no flags at all: EDR = 0/40 = 0; RA = 0/0 -> None.
+    none = ReflectionCounts()
+    s0 = suite_metrics([em(NL=10, reflection=none), em(NL=30, reflection=none)])
     assert (s0.EDR, s0.RA, s0.RSR) == (0.0, None, None)
+    # Not measured in one episode: every reflection metric is None, not 0.
+    s1 = suite_metrics([em(NL=10, reflection=r1), em(NL=30)])
+    assert (s1.EDR, s1.RA, s1.RSR, s1.MRA) == (None, None, None, None)
     # A suite with NL = 0 throughout: EDR and LLM calls per step are 0/0 -> None.
-    z = suite_metrics([em(NL=0)])
+    z = suite_metrics([em(NL=0, reflection=none)])
     assert (z.EDR, z.llm_calls_per_step) == (None, None)
 
 

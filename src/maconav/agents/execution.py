@@ -40,13 +40,26 @@ State = tuple[int, int]  # (vertex, heading index)
 class MapExecutor:
     """Rule-based control execution over the geometric-topological map."""
 
-    def __init__(self, step: float = 1.0) -> None:
+    def __init__(
+        self,
+        step: float = 1.0,
+        gain_cap: int = 30,
+        gain_weight: float = 0.5,
+        commitment: float = 4.0,
+    ) -> None:
+        """``gain_*`` weigh a frontier by the unknown region behind it (in actions per cell,
+        capped); ``commitment`` is the bonus, in actions, for keeping the last frontier."""
         self.step = step
+        self.gain_cap = gain_cap
+        self.gain_weight = gain_weight
+        self.commitment = commitment
+        self._explore_goal: int | None = None
         self.map = GeoTopoMap(step)
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
         self.map.add_pose(pose)
+        self._explore_goal = None
 
     # -- mapping ---------------------------------------------------------------------------
 
@@ -118,12 +131,16 @@ class MapExecutor:
         if reached:
             goal = min(reached, key=lambda g: (dist[g], g))
             return self._first_step(start, goal, parent, f"path to the {phrase}")
-        frontiers = {v for v in self.map.frontiers() if v != start[0] or forbidden}
-        options = [(dist[s], s) for s in dist if s[0] in frontiers and s != start]
+        frontiers = [v for v in self.map.frontiers() if v != start[0] or forbidden]
+        gains = self._frontier_gains(frontiers)
+        options = [(dist[s] - self.gain_weight * gains[s[0]]
+                    - (self.commitment if s[0] == self._explore_goal else 0.0), s)
+                   for s in dist if s[0] in gains and s != start]
         if not options:
             return ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
                                   reason=f"nothing left to explore and no {phrase} found")
         _, goal = min(options)
+        self._explore_goal = goal[0]
         return self._first_step(start, goal, parent, f"exploring for the {phrase}")
 
     def _first_step(self, start: State, goal: State, parent: dict[State, tuple[State, Action]],
@@ -135,6 +152,46 @@ class MapExecutor:
         expected = OutcomeStatus.MOVED if action is Action.MOVE_FORWARD else OutcomeStatus.TURNED
         return ActionProposal(action=action, target_vertex=goal[0], expected=expected,
                               reason=f"{why} (vertex v{goal[0]})")
+
+    def _frontier_gains(self, frontiers: Iterable[int]) -> dict[int, int]:
+        """For each frontier vertex, the size (capped) of the unknown region it opens onto.
+
+        A corner pocket the views missed is worth little; a doorway into an unseen
+        room is worth a lot. Regions are flood-filled over unknown lattice points.
+        """
+        label: dict[tuple[int, int], int] = {}
+        sizes: list[int] = []
+        gains = {}
+        for v in frontiers:
+            i, j = self.map.lattice(v)
+            best = 0
+            for di, dj in _HEADING_VEC:
+                cell = (i + di, j + dj)
+                if not self._unknown(cell):
+                    continue
+                if cell not in label:
+                    sizes.append(self._flood(cell, len(sizes), label))
+                best = max(best, sizes[label[cell]])
+            gains[v] = best
+        return gains
+
+    def _unknown(self, cell: tuple[int, int]) -> bool:
+        u = self.map.find_vertex(cell[0] * self.step, cell[1] * self.step)
+        return u is None or self.map.status(u) is CellStatus.UNKNOWN
+
+    def _flood(self, seed: tuple[int, int], name: int, label: dict[tuple[int, int], int]) -> int:
+        label[seed] = name
+        queue = deque([seed])
+        size = 0
+        while queue and size < self.gain_cap:
+            i, j = queue.popleft()
+            size += 1
+            for di, dj in _HEADING_VEC:
+                cell = (i + di, j + dj)
+                if cell not in label and self._unknown(cell):
+                    label[cell] = name
+                    queue.append(cell)
+        return size
 
     # -- search ----------------------------------------------------------------------------
 

@@ -126,7 +126,8 @@ class EpisodeMetrics(Model):
     spl: float | None = Field(ge=0, le=1)
     key_points: int = Field(ge=0)
     key_points_reached: int = Field(ge=0)
-    reflection: ReflectionCounts = Field(default_factory=ReflectionCounts)
+    reflection: ReflectionCounts | None = Field(
+        default=None, description="None when the run did not measure reflection")
     llm_calls: int = Field(default=0, ge=0)
     wall_s: float = Field(default=0.0, ge=0)
 
@@ -134,7 +135,7 @@ class EpisodeMetrics(Model):
     def _counts_consistent(self) -> EpisodeMetrics:
         if self.key_points_reached > self.key_points:
             raise ValueError("key_points_reached exceeds key_points")
-        if self.reflection.flagged_steps > self.NL:
+        if self.reflection is not None and self.reflection.flagged_steps > self.NL:
             raise ValueError("reflection.flagged_steps exceeds NL")
         return self
 
@@ -173,7 +174,7 @@ def episode_metrics(
         spl=spl_term(report),
         key_points=len(report.key_points),
         key_points_reached=report.key_points_reached,
-        reflection=reflection or ReflectionCounts(),
+        reflection=reflection,
         llm_calls=llm_calls,
         wall_s=wall_s,
     )
@@ -203,11 +204,13 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
     subtasks; MRA = Σ relevant top-1 retrievals / Σ retrievals;
     llm_calls_per_step = Σ LLM calls / Σ NL; wall_s = Σ wall seconds.
     Ratios with a zero denominator are None; everything but ``episodes`` is None
-    for an empty suite.
+    for an empty suite. The reflection metrics are None unless every episode
+    measured reflection.
     """
     es = list(episodes)
-    refl = [e.reflection for e in es]
     steps = [e.NL for e in es]
+    measured = all(e.reflection is not None for e in es)
+    refl = [e.reflection for e in es if e.reflection is not None] if measured else []
     return SuiteMetrics(
         episodes=len(es),
         NL=_mean(steps),
@@ -216,7 +219,7 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         OSR=_mean([float(e.oracle_success) for e in es]),
         SPL=_mean([e.spl for e in es]),
         KPA=_ratio([e.key_points_reached for e in es], [e.key_points for e in es]),
-        EDR=_ratio([r.flagged_steps for r in refl], steps),
+        EDR=_ratio([r.flagged_steps for r in refl], steps if measured else []),
         RA=_ratio([r.real_flags for r in refl], [r.flagged_steps for r in refl]),
         RSR=_ratio([r.triggered_subtasks_completed for r in refl],
                    [r.triggered_subtasks for r in refl]),

@@ -1,0 +1,139 @@
+"""The ``maconav`` command: a thin layer over ``maconav.eval.runner``.
+
+    maconav run [--suite S] [--seed N] [--out DIR]       one episode, readable trace
+    maconav eval --suite S --episodes N [--json] …      a suite, metrics table
+    maconav suites                                      the registered suites
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from maconav.config import ConfigError, RunConfig, load_config
+from maconav.eval.ablations import ABLATIONS, UnknownAblationError
+from maconav.eval.metrics import format_table
+from maconav.eval.runner import RunError, default_run_dir, metrics_json, run_suite
+from maconav.robots.minigrid import UnsupportedMissionError
+from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
+from maconav.types import TraceEvent
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (no usage dump)."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="maconav", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    common = _Parser(add_help=False)
+    common.add_argument("--config", help="TOML run configuration (see docs/configuration)")
+    common.add_argument("--out", type=Path, help="run directory (default runs/<run id>)")
+    common.add_argument("--ablation", help=f"one of: {', '.join(sorted(ABLATIONS))}")
+
+    run = sub.add_parser("run", parents=[common], help="run one episode and print its trace")
+    run.add_argument("--suite", help="suite name (default chain-3)")
+    run.add_argument("--seed", type=_non_negative, help="episode seed (default 0)")
+
+    ev = sub.add_parser("eval", parents=[common], help="evaluate a suite")
+    ev.add_argument("--suite", required=True, help="suite name, or babyai:<env id>")
+    ev.add_argument("--episodes", type=_non_negative, required=True)
+    ev.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
+    ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
+
+    sub.add_parser("suites", help="list the registered suites")
+    return parser
+
+
+def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
+    overrides = {k: v for k, v in flags.items() if v is not None}
+    if args.ablation is not None:
+        overrides["ablation"] = args.ablation
+    config = load_config(args.config, overrides)
+    get_suite(config.suite)
+    if config.ablation not in ABLATIONS:
+        raise UnknownAblationError(
+            f"unknown ablation {config.ablation!r}; known: {', '.join(sorted(ABLATIONS))}")
+    return config
+
+
+def _print_event(index: int, event: TraceEvent) -> None:
+    print(f"t={event.t:4d}  {event.phase:>10} → {event.next_phase:<10} "
+          f"[{event.agent}] {event.summary}")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    config = _config(args, suite=args.suite, seed_offset=args.seed, episodes=1)
+    out = args.out or default_run_dir(config)
+    metrics, results = run_suite(config, out, on_event=_print_event)
+    result = results[0]
+    m = result.metrics
+    print(f"\ninstruction: {result.instruction}")
+    print(f"outcome: {result.final_phase} ({result.reason}); judge success: {m.success}")
+    print(f"NL {m.NL} (L* {result.oracle_actions})  NE {m.NE:.2f} m  "
+          f"OSR {int(m.oracle_success)}  SPL {m.spl:.3f}  "
+          f"KPA {m.key_points_reached}/{m.key_points}")
+    print(f"run directory: {out}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    config = _config(args, suite=args.suite, episodes=args.episodes,
+                     seed_offset=args.seed_offset)
+    out = args.out or default_run_dir(config)
+    with tqdm(total=config.episodes, file=sys.stderr, desc=config.suite, unit="ep") as bar:
+        def progress(result: Any) -> None:
+            bar.update(1)
+            bar.set_postfix(success=result.metrics.success)
+        metrics, _ = run_suite(config, out, progress=progress)
+    print(format_table({f"{config.suite} ({config.ablation})": metrics}))
+    print(f"run directory: {out}")
+    if args.json:
+        print(metrics_json(config, metrics))
+    return 0
+
+
+def _cmd_suites(args: argparse.Namespace) -> int:
+    for name in list_suites():
+        print(f"{name:16} {get_suite(name).description}")
+    print(f"{'babyai:<env id>':16} any BabyAI level whose missions only need go-to")
+    return 0
+
+
+_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "suites": _cmd_suites}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
+            RunError) as exc:
+        print(f"maconav: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("maconav: interrupted; finished episodes are kept in the run directory",
+              file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,100 @@
+"""Run configuration: a pydantic model, read from a TOML file, with environment overrides.
+
+A TOML file holds the same fields as ``RunConfig`` (tables for ``master`` and
+``executor``). Environment variables ``MACONAV_<FIELD>`` override top-level
+fields, and ``MACONAV_<TABLE>__<FIELD>`` fields of a table, e.g.
+``MACONAV_MASTER__MAX_STEPS_PER_SUBTASK=200``.
+
+>>> load_config(None, environ={"MACONAV_SUITE": "chain-5"}).suite
+'chain-5'
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, ValidationError
+
+from maconav.master import MasterConfig
+from maconav.types import Model
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ENV_PREFIX = "MACONAV_"
+
+
+class ConfigError(ValueError):
+    """A configuration file or override that cannot be used; the message names the problem."""
+
+
+class ExecutorConfig(Model):
+    gain_cap: int = Field(default=30, ge=0)
+    gain_weight: float = Field(default=0.5, ge=0)
+    commitment: float = Field(default=4.0, ge=0)
+
+
+class RunConfig(Model):
+    """Everything that decides a run's results (recorded in run.json)."""
+
+    suite: str = "chain-3"
+    episodes: int = Field(default=1, ge=0)
+    seed_offset: int = Field(default=0, ge=0)
+    ablation: str = "full"
+    radius_m: float = Field(default=1.0, gt=0, description="r for OSR")
+    master: MasterConfig = Field(default_factory=MasterConfig)
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
+
+
+def _env_overrides(environ: Mapping[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in environ.items():
+        if not key.startswith(ENV_PREFIX) or key == ENV_PREFIX + "CONFIG":
+            continue
+        path = key[len(ENV_PREFIX):].lower().split("__")
+        target = out
+        for part in path[:-1]:
+            target = target.setdefault(part, {})
+        target[path[-1]] = value
+    return out
+
+
+def _merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def load_config(
+    path: str | Path | None,
+    overrides: Mapping[str, Any] | None = None,
+    environ: Mapping[str, str] | None = None,
+) -> RunConfig:
+    """File (or ``$MACONAV_CONFIG``) < environment < explicit ``overrides`` (CLI flags)."""
+    env = os.environ if environ is None else environ
+    path = path or env.get(ENV_PREFIX + "CONFIG")
+    data: dict[str, Any] = {}
+    if path:
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"cannot read config {path}: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config {path} is not valid TOML: {exc}") from None
+    data = _merge(_merge(data, _env_overrides(env)), overrides or {})
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "config"
+        raise ConfigError(f"bad config value for {where}: {first['msg']}") from None

@@ -1,0 +1,248 @@
+"""Run episodes of a suite, judge them, and write the run directory.
+
+``runs/<run_id>/`` holds ``run.json`` (config, versions, git sha, seeds,
+backends: never secrets), ``episodes.jsonl`` (one flushed line per episode),
+``traces/<episode>.jsonl`` (every phase transition) and ``summary.json``.
+Re-running into the same directory with the same config skips finished episodes.
+
+>>> from maconav.config import RunConfig
+>>> result = run_episode(RunConfig(suite="chain-3"), index=0)
+>>> result.metrics.success, result.metrics.NL >= result.oracle_actions
+(True, True)
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+import time
+from collections.abc import Callable
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+from pydantic import Field
+
+from maconav.config import RunConfig
+from maconav.eval.ablations import get_ablation
+from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
+from maconav.tasks.oracle import shortest_plan
+from maconav.tasks.suites import get_suite
+from maconav.types import Model, TraceEvent
+
+
+class RunError(RuntimeError):
+    """A run directory that cannot be used (another config, unreadable lines)."""
+
+
+class Timing(Model):
+    """Wall-clock split of one episode; excluded from determinism comparisons."""
+
+    env_s: float
+    agents_s: float
+    total_s: float
+
+
+class EpisodeResult(Model):
+    """One line of episodes.jsonl."""
+
+    suite: str
+    index: int
+    seed: int
+    instruction: str
+    plan: list[str]
+    final_phase: str
+    reason: str
+    actions: list[str]
+    oracle_actions: int
+    view_turns: int
+    metrics: EpisodeMetrics
+    timing: Timing
+
+    def deterministic(self) -> dict[str, object]:
+        """Everything but the timings: equal across reruns of the same config and seed."""
+        data = self.model_dump(mode="json", exclude={"timing"})
+        data["metrics"].pop("wall_s", None)
+        return data
+
+
+class RunManifest(Model):
+    run_id: str
+    created: str
+    config: RunConfig
+    seeds: list[int]
+    versions: dict[str, str]
+    git_sha: str | None
+    backends: dict[str, str]
+    platform: str = Field(default_factory=platform.platform)
+
+
+class OracleViolation(AssertionError):
+    """An agent succeeded in fewer actions than the oracle's minimum: the oracle is wrong."""
+
+
+def run_episode(
+    config: RunConfig,
+    index: int,
+    on_event: Callable[[TraceEvent], None] | None = None,
+) -> EpisodeResult:
+    """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it."""
+    suite = get_suite(config.suite)
+    seed = config.seed_offset + index
+    master = get_ablation(config.ablation).build(config, suite.cell_size)
+    started = time.perf_counter()
+    with suite.make_robot(seed) as robot:
+        robot.reset()
+        judge = robot.judge
+        judge.oracle_actions = len(shortest_plan(judge))
+        events = master.run(robot, robot.env.mission)
+        while True:
+            try:
+                event = next(events)
+            except StopIteration as stop:
+                record = stop.value
+                break
+            if on_event is not None:
+                on_event(event)
+        report = judge.report()
+    total = time.perf_counter() - started
+    metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
+                              llm_calls=record.usage.calls)
+    if metrics.success and metrics.NL < judge.oracle_actions:
+        raise OracleViolation(f"seed {seed}: success in {metrics.NL} < L* = "
+                              f"{judge.oracle_actions} actions")
+    plan = [s.landmark.phrase() for s in record.plan.subtasks] if record.plan else []
+    return EpisodeResult(
+        suite=config.suite, index=index, seed=seed, instruction=record.instruction, plan=plan,
+        final_phase=record.final_phase, reason=record.reason, actions=report.actions,
+        oracle_actions=judge.oracle_actions, view_turns=record.view_turns, metrics=metrics,
+        timing=Timing(env_s=record.wall_env_s, agents_s=record.wall_agents_s, total_s=total),
+    )
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in ("maconav", "minigrid", "gymnasium", "numpy", "pydantic", "networkx"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _git_sha() -> str | None:
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=5, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if done.returncode != 0:
+        return None
+    return done.stdout.strip() or None
+
+
+def default_run_dir(config: RunConfig, root: str | Path = "runs") -> Path:
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    return Path(root) / f"{stamp}-{config.suite.replace(':', '_')}-{config.ablation}"
+
+
+class RunWriter:
+    """Owns a run directory: manifest, flushed episode lines, traces, summary."""
+
+    def __init__(self, out: Path, config: RunConfig) -> None:
+        self.out = out
+        self.config = config
+        self.episodes_path = out / "episodes.jsonl"
+        (out / "traces").mkdir(parents=True, exist_ok=True)
+        manifest_path = out / "run.json"
+        if manifest_path.exists():
+            old = RunManifest.model_validate_json(manifest_path.read_text())
+            if old.config != config:
+                raise RunError(f"{out} holds a run with another config; use a new --out")
+        else:
+            manifest = RunManifest(
+                run_id=out.name, created=datetime.now(timezone.utc).isoformat(), config=config,
+                seeds=get_suite(config.suite).seeds(config.episodes, config.seed_offset),
+                versions=_versions(), git_sha=_git_sha(),
+                backends=get_ablation(config.ablation).backends,
+            )
+            manifest_path.write_text(manifest.model_dump_json(indent=2))
+
+    def finished(self) -> dict[int, EpisodeResult]:
+        if not self.episodes_path.exists():
+            return {}
+        lines = self.episodes_path.read_text(encoding="utf-8").splitlines()
+        done = {}
+        for n, line in enumerate(lines, 1):
+            if not line.strip():
+                continue
+            try:
+                result = EpisodeResult.model_validate_json(line)
+            except ValueError:
+                if n == len(lines):  # cut by a crash mid-write: drop it; the episode reruns
+                    kept = "".join(ln + "\n" for ln in lines[:-1])
+                    self.episodes_path.write_text(kept, encoding="utf-8")
+                    continue
+                raise RunError(f"{self.episodes_path}:{n} is not an episode record") from None
+            done[result.index] = result
+        return done
+
+    def trace_file(self, index: int) -> Path:
+        return self.out / "traces" / f"episode-{index:05d}.jsonl"
+
+    def append(self, result: EpisodeResult) -> None:
+        with self.episodes_path.open("a", encoding="utf-8") as fh:
+            fh.write(result.model_dump_json() + "\n")
+            fh.flush()
+
+    def summary(self, metrics: SuiteMetrics) -> None:
+        (self.out / "summary.json").write_text(metrics.model_dump_json(indent=2))
+
+
+def run_suite(
+    config: RunConfig,
+    out: Path | None = None,
+    progress: Callable[[EpisodeResult], None] | None = None,
+    on_event: Callable[[int, TraceEvent], None] | None = None,
+) -> tuple[SuiteMetrics, list[EpisodeResult]]:
+    """Run ``config.episodes`` episodes (resuming into ``out`` if given) and aggregate."""
+    get_suite(config.suite)  # fail fast on a bad name, before any file is written
+    get_ablation(config.ablation)
+    writer = RunWriter(out, config) if out is not None else None
+    done = writer.finished() if writer else {}
+    results = []
+    for index in range(config.episodes):
+        if index in done:
+            result = done[index]
+        else:
+            trace: list[TraceEvent] = []
+
+            def collect(event: TraceEvent, index: int = index, trace: list = trace) -> None:
+                trace.append(event)
+                if on_event is not None:
+                    on_event(index, event)
+
+            result = run_episode(config, index, on_event=collect)
+            if writer is not None:
+                writer.trace_file(index).write_text(
+                    "".join(e.model_dump_json() + "\n" for e in trace))
+                writer.append(result)
+        results.append(result)
+        if progress is not None:
+            progress(result)
+    metrics = suite_metrics([r.metrics for r in results])
+    if writer is not None:
+        writer.summary(metrics)
+    return metrics, results
+
+
+def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
+    """The one-line JSON object of ``maconav eval --json``."""
+    keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA",
+            "llm_calls_per_step", "wall_s"]
+    data = {"suite": config.suite, "episodes": metrics.episodes,
+            "seed_offset": config.seed_offset}
+    dumped = metrics.model_dump()
+    data.update({k: dumped[k] for k in keys})
+    return json.dumps(data)
