@@ -46,7 +46,6 @@ from maconav.types import (
     TraceEvent,
 )
 
-
 T = TypeVar("T")
 
 
@@ -164,7 +163,7 @@ class Master:
             step = self.handlers[phase](robot, state)
             if step.next not in TRANSITIONS[phase]:
                 raise RuntimeError(f"illegal transition {phase.value} → {step.next.value}")
-            event = TraceEvent(t=len(self.memory.history), phase=phase.value, next_phase=step.next.value,
+            event = TraceEvent(t=state.actions, phase=phase.value, next_phase=step.next.value,
                                agent=step.agent, summary=step.summary)
             state.trace.append(event)
             state.wall_agents_s += time.perf_counter() - started

@@ -74,7 +74,11 @@ _ARTICLES = {"the": True, "a": False, "an": False}
 
 
 def parse_object(phrase: str) -> LandmarkSpec:
-    """``"the red ball on your left"`` → LandmarkSpec(label="ball", color="red", location="left")."""
+    """Parse an object phrase into a LandmarkSpec.
+
+    ``"the red ball on your left"`` → label "ball", color "red", location "left".
+    Relations ("by the window") and other modifiers go to ``words``.
+    """
     text = phrase.strip(" ,.")
     location = None
     for words, loc in _LOCATIONS.items():
