@@ -99,11 +99,20 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     config = _config(args, suite=args.suite, episodes=args.episodes,
                      seed_offset=args.seed_offset)
     out = args.out or default_run_dir(config)
-    with tqdm(total=config.episodes, file=sys.stderr, desc=config.suite, unit="ep") as bar:
-        def progress(result: Any) -> None:
-            bar.update(1)
-            bar.set_postfix(success=result.metrics.success)
+    bars: list[Any] = []  # made at the first episode, so setup errors print alone
+
+    def progress(result: Any) -> None:
+        if not bars:
+            bars.append(tqdm(total=config.episodes, file=sys.stderr, desc=config.suite,
+                             unit="ep"))
+        bars[0].update(1)
+        bars[0].set_postfix(success=result.metrics.success)
+
+    try:
         metrics, _ = run_suite(config, out, progress=progress)
+    finally:
+        for bar in bars:
+            bar.close()
     print(format_table({f"{config.suite} ({config.ablation})": metrics}))
     print(f"run directory: {out}")
     if args.json:

@@ -280,6 +280,7 @@ class Master:
                 outcome = self._timed_env(state, lambda: robot.execute(Action.STOP))
                 proposal = ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
                                           reason="all subtasks verified done")
+                state.reflections = []
                 self._record(state, proposal, outcome, pose)
                 state.reason = "all subtasks done; Stop sent"
                 return Transition(Phase.DONE, "planner", "; ".join(evidence + ["Stop"]))

@@ -187,6 +187,17 @@ class LandmarkSpec(Model):
             return False
         return self.color is None or color == self.color
 
+    def located(self, x: float, y: float) -> bool:
+        """Does (x, y) satisfy the location? BabyAI locations are relative to the start
+        pose, which is the odometry origin facing +x."""
+        return {
+            None: True, "front": x > 0, "behind": x < 0, "left": y > 0, "right": y < 0,
+        }[self.location]
+
+    def accepts(self, label: str, color: str | None, x: float, y: float) -> bool:
+        """Type, colour and location all fit."""
+        return self.matches(label, color) and self.located(x, y)
+
     def phrase(self) -> str:
         words = [self.color, self.label or "object"]
         return " ".join(w for w in words if w)

@@ -18,7 +18,6 @@ import math
 from collections import deque
 from collections.abc import Iterable, Sequence
 
-from maconav.agents.planning import location_ok
 from maconav.map import CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
@@ -237,7 +236,7 @@ class MapExecutor:
         goals = set()
         for sighting in self.map.landmarks(label=spec.label):
             x, y = self.map.position(sighting.vertex)
-            if not spec.matches(sighting.label, sighting.color) or not location_ok(spec, x, y):
+            if not spec.accepts(sighting.label, sighting.color, x, y):
                 continue
             i, j = self.map.lattice(sighting.vertex)
             for h, (di, dj) in enumerate(_HEADING_VEC):

@@ -42,11 +42,12 @@ def _wrap(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
-def salience(label: str, color: str | None, spec: LandmarkSpec | None) -> float:
+def salience(label: str, color: str | None, point: tuple[float, float],
+             spec: LandmarkSpec | None) -> float:
     """Relevance of a landmark to the subtask: 1 = the target, 0.1 = background."""
     if spec is None:
         return 0.3 if label == "door" else 0.1
-    if spec.matches(label, color):
+    if spec.accepts(label, color, *point):
         return 1.0
     if spec.label == label:
         return 0.6
@@ -88,7 +89,7 @@ class SemanticObserver:
                 label=det.label, color=det.color, state=det.state, x=point[0], y=point[1],
                 bearing=round(_wrap(math.atan2(dy, dx) - pose.theta), 6) if dx or dy else 0.0,
                 distance=round(math.hypot(dx, dy), 6),
-                salience=salience(det.label, det.color, spec),
+                salience=salience(det.label, det.color, point, spec),
             ))
         landmarks.sort(key=lambda lm: (-lm.salience, lm.distance, lm.x, lm.y))
         walkable = free | set(passable)

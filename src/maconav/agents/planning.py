@@ -105,7 +105,6 @@ def parse_object(phrase: str) -> LandmarkSpec:
 
 
 def _clause(text: str) -> tuple[str, LandmarkSpec] | None:
-    text = _LEADING.sub("", text.strip(" ,.")).strip()
     match = re.match(rf"({_VERB_RE})\b\s*(.*)$", text)
     if match is None or not match.group(2):
         return None
@@ -121,9 +120,10 @@ def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
             return _groups(first) + _groups(second)
     group = []
     for part in _AND_SPLIT.split(text):
+        part = _LEADING.sub("", part.strip(" ,.")).strip()
         parsed = _clause(part)
         if parsed is not None:
-            group.append((part.strip(" ,."), *parsed))
+            group.append((part, *parsed))
     return [group] if group else []
 
 
@@ -139,13 +139,6 @@ def split_instruction(instruction: str) -> list[list[tuple[str, str, LandmarkSpe
 
 def front_point(pose: Pose, step: float) -> tuple[float, float]:
     return (pose.x + step * math.cos(pose.theta), pose.y + step * math.sin(pose.theta))
-
-
-def location_ok(spec: LandmarkSpec, x: float, y: float) -> bool:
-    """BabyAI locations are relative to the start pose, the odometry origin facing +x."""
-    return {
-        None: True, "front": x > 0, "behind": x < 0, "left": y > 0, "right": y < 0,
-    }[spec.location]
 
 
 class RuleBasedPlanner:
@@ -169,8 +162,7 @@ class RuleBasedPlanner:
 
     def matching(self, subtask: Subtask, landmarks: Sequence[Landmark]) -> list[Landmark]:
         spec = subtask.landmark
-        return [lm for lm in landmarks
-                if spec.matches(lm.label, lm.color) and location_ok(spec, lm.x, lm.y)]
+        return [lm for lm in landmarks if spec.accepts(lm.label, lm.color, lm.x, lm.y)]
 
     def verify(
         self, subtask: Subtask, description: SceneDescription, history: Sequence[StepRecord]

@@ -157,7 +157,10 @@ class RunWriter:
         (out / "traces").mkdir(parents=True, exist_ok=True)
         manifest_path = out / "run.json"
         if manifest_path.exists():
-            old = RunManifest.model_validate_json(manifest_path.read_text())
+            try:
+                old = RunManifest.model_validate_json(manifest_path.read_text(encoding="utf-8"))
+            except (ValueError, UnicodeDecodeError):
+                raise RunError(f"{manifest_path} is not a maconav run manifest") from None
             if old.config != config:
                 raise RunError(f"{out} holds a run with another config; use a new --out")
         else:
@@ -172,8 +175,10 @@ class RunWriter:
     def finished(self) -> dict[int, EpisodeResult]:
         if not self.episodes_path.exists():
             return {}
-        lines = self.episodes_path.read_text(encoding="utf-8").splitlines()
-        done = {}
+        text = self.episodes_path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        done: dict[int, EpisodeResult] = {}
+        kept: list[str] = []
         for n, line in enumerate(lines, 1):
             if not line.strip():
                 continue
@@ -181,11 +186,13 @@ class RunWriter:
                 result = EpisodeResult.model_validate_json(line)
             except ValueError:
                 if n == len(lines):  # cut by a crash mid-write: drop it; the episode reruns
-                    kept = "".join(ln + "\n" for ln in lines[:-1])
-                    self.episodes_path.write_text(kept, encoding="utf-8")
                     continue
                 raise RunError(f"{self.episodes_path}:{n} is not an episode record") from None
             done[result.index] = result
+            kept.append(line)
+        clean = "".join(line + "\n" for line in kept)
+        if clean != text:  # a dropped partial line, or a last record without its newline
+            self.episodes_path.write_text(clean, encoding="utf-8")
         return done
 
     def trace_file(self, index: int) -> Path:

@@ -304,10 +304,11 @@ class MiniGridRobot:
         return ActionOutcome(action=action, status=status, pose=self.pose())
 
     def _step(self, env_action: int) -> None:
-        # BabyAI's verifier runs inside env.step; its verdict shows as a positive
-        # reward with terminated=True.
-        _, reward, terminated, _, _ = self.env.step(env_action)
-        self.judge.after_env_step("success" if terminated and reward > 0 else "continue")
+        # BabyAI's verifier runs inside env.step; for go-to missions (which cannot fail)
+        # terminated=True means it said "success". The reward is no signal: it drops to
+        # <= 0 once step_count >= max_steps / 0.9.
+        _, _, terminated, _, _ = self.env.step(env_action)
+        self.judge.after_env_step("success" if terminated else "continue")
 
     def close(self) -> None:
         self.env.close()

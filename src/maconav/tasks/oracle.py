@@ -4,7 +4,8 @@ A breadth-first search over (cell, heading, verifier progress) in the full
 simulator grid, with the same action model as ``MiniGridRobot`` (MoveForward
 through a closed unlocked door is one action; a blocked MoveForward leaves the
 pose unchanged but the verifier still looks at the front cell) and the same
-progress rule as the judge. Its length is L* for SPL.
+progress rule as the judge (including the verifier's look at a closed door while
+MoveForward toggles it open). Its length is L* for SPL.
 
 >>> from maconav.tasks.suites import get_suite
 >>> robot = get_suite("chain-3").make_robot(0)
@@ -31,22 +32,25 @@ class OracleError(RuntimeError):
     """The mission cannot be completed from the start (should never happen for our suites)."""
 
 
-def _passable(judge: MiniGridJudge) -> set[tuple[int, int]]:
+def _cells(judge: MiniGridJudge) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
+    """(passable cells, cells holding a closed unlocked door)."""
     grid = judge.env.grid
-    cells = set()
+    passable, closed = set(), set()
     for j in range(grid.height):
         for i in range(grid.width):
             obj = grid.get(i, j)
-            if obj is None or obj.type in ("floor", "goal") or (
-                isinstance(obj, Door) and not obj.is_locked
-            ):
-                cells.add((i, j))
-    return cells
+            if isinstance(obj, Door) and not obj.is_locked:
+                passable.add((i, j))
+                if not obj.is_open:
+                    closed.add((i, j))
+            elif obj is None or obj.type in ("floor", "goal"):
+                passable.add((i, j))
+    return passable, closed
 
 
 def shortest_plan(judge: MiniGridJudge) -> list[Action]:
     """The actions of one shortest successful episode from the judge's start state."""
-    passable = _passable(judge)
+    passable, closed = _cells(judge)
     size = judge.cell_size
     groups = sorted({k.group for k in judge.key_points})
     members = [[i for i, k in enumerate(judge.key_points) if k.group == g] for g in groups]
@@ -76,14 +80,21 @@ def shortest_plan(judge: MiniGridJudge) -> list[Action]:
             return actions[::-1]
         for action in _MOVES:
             nx, ny, nd = x, y, d
+            progress = (gi, mask)
             if action is Action.TURN_LEFT:
                 nd = (d - 1) % 4
             elif action is Action.TURN_RIGHT:
                 nd = (d + 1) % 4
-            elif (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1]) in passable:
-                nx, ny = x + _DIR_VEC[d][0], y + _DIR_VEC[d][1]
+            else:
+                ahead = (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1])
+                if ahead in closed:
+                    # the door is toggled open first and the verifier looks at it; this
+                    # only changes anything at the start, which was never verified
+                    progress = advance(gi, mask, ahead)
+                if ahead in passable:
+                    nx, ny = ahead
             front = (nx + _DIR_VEC[nd][0], ny + _DIR_VEC[nd][1])
-            nxt = (nx, ny, nd, *advance(gi, mask, front))
+            nxt = (nx, ny, nd, *advance(*progress, front))
             if nxt not in parent:
                 parent[nxt] = (state, action)
                 queue.append(nxt)
