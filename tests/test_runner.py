@@ -201,3 +201,19 @@ def test_no_episode_is_shorter_than_the_oracle_on_other_suites(suite) -> None:
     for r in results:
         assert r.metrics.NL >= r.oracle_actions, (suite, r.seed)
         assert r.actions[-1] == "Stop" or not r.metrics.success
+
+
+def test_compare_runs_ignores_timings_and_names_differences(tmp_path) -> None:
+    from maconav.cli import main
+    from maconav.eval.runner import compare_runs
+
+    first, second = tmp_path / "a", tmp_path / "b"
+    for out in (first, second):
+        assert main(["eval", "--suite", "chain-3", "--episodes", "2", "--out", str(out)]) == 0
+    assert compare_runs(first, second) == []
+    lines = (second / "episodes.jsonl").read_text().splitlines()
+    record = json.loads(lines[1])
+    record["actions"] = record["actions"][:-1]
+    (second / "episodes.jsonl").write_text(lines[0] + "\n" + json.dumps(record) + "\n")
+    assert compare_runs(first, second) == ["episode 1 differs in actions"]
+    assert main(["compare", str(first), str(second)]) == 1

@@ -3,6 +3,7 @@
     maconav run [--suite S] [--seed N] [--out DIR]       one episode, readable trace
     maconav eval --suite S --episodes N [--json] …      a suite, metrics table
     maconav suites                                      the registered suites
+    maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
 """
 
 from __future__ import annotations
@@ -16,7 +17,13 @@ from typing import Any
 from maconav.config import ConfigError, RunConfig, load_config
 from maconav.eval.ablations import ABLATIONS, UnknownAblationError
 from maconav.eval.metrics import format_table
-from maconav.eval.runner import RunError, default_run_dir, metrics_json, run_suite
+from maconav.eval.runner import (
+    RunError,
+    compare_runs,
+    default_run_dir,
+    metrics_json,
+    run_suite,
+)
 from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
 from maconav.types import TraceEvent
@@ -58,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
 
     sub.add_parser("suites", help="list the registered suites")
+    cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
+    cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
     return parser
 
 
@@ -127,7 +136,16 @@ def _cmd_suites(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "suites": _cmd_suites}
+def _cmd_compare(args: argparse.Namespace) -> int:
+    diffs = compare_runs(*args.runs)
+    for line in diffs:
+        print(line)
+    print("identical (timings ignored)" if not diffs else f"{len(diffs)} episodes differ")
+    return 1 if diffs else 0
+
+
+_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "suites": _cmd_suites,
+             "compare": _cmd_compare}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -253,3 +253,24 @@ def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
     dumped = metrics.model_dump()
     data.update({k: dumped[k] for k in keys})
     return json.dumps(data)
+
+
+def compare_runs(a: Path, b: Path) -> list[str]:
+    """Differences between two run directories' episodes, timings ignored ([] = identical)."""
+    left, right = _load_deterministic(a), _load_deterministic(b)
+    diffs = [f"episode {i} only in {a if i in left else b}"
+             for i in sorted(left.keys() ^ right.keys())]
+    for i in sorted(left.keys() & right.keys()):
+        if left[i] != right[i]:
+            keys = [k for k in left[i] if left[i][k] != right[i].get(k)]
+            diffs.append(f"episode {i} differs in {', '.join(keys)}")
+    return diffs
+
+
+def _load_deterministic(run_dir: Path) -> dict[int, dict[str, object]]:
+    file = run_dir / "episodes.jsonl"
+    if not file.exists():
+        raise RunError(f"{run_dir} has no episodes.jsonl")
+    results = [EpisodeResult.model_validate_json(line)
+               for line in file.read_text(encoding="utf-8").splitlines() if line.strip()]
+    return {r.index: r.deterministic() for r in results}
