@@ -131,6 +131,14 @@ class Landmark(Model):
         return " ".join(w for w in (self.color, self.label) if w)
 
 
+class Cue(Model):
+    """A visual cue on walkable floor (e.g. "glare"), in the odometry frame."""
+
+    x: float
+    y: float
+    kind: str
+
+
 class SceneDescription(Model):
     """D_t: the task-oriented description (paper eq. D_t = F_Obs(P_t, s_current))."""
 
@@ -149,6 +157,7 @@ class SceneDescription(Model):
         default_factory=list,
         description="odometry-frame points that block sight but can be passed (closed doors)",
     )
+    cues: list[Cue] = Field(default_factory=list, description="visual cues on the floor")
     traversable: dict[Direction, bool] = Field(
         default_factory=dict, description="can the robot move one step in this direction"
     )

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from maconav.types import (
+    Cue,
     Detection,
     Direction,
     Landmark,
@@ -29,7 +30,7 @@ from maconav.types import (
 )
 
 #: Detections that are scenery, not landmarks.
-SCENERY = frozenset({"wall", "floor"})
+SCENERY = frozenset({"wall", "floor", "glass"})
 
 
 def _to_odometry(pose: Pose, yaw: float, forward: float, left: float) -> tuple[float, float]:
@@ -75,8 +76,13 @@ class SemanticObserver:
         landmarks: list[Landmark] = []
         obstacles: list[tuple[float, float]] = []
         passable: list[tuple[float, float]] = []
+        cues: list[Cue] = []
         for point, det in sorted(seen.items()):
-            if det.label == "door" and det.state == "open":
+            if det.label == "floor":
+                free.add(point)
+                if det.state is not None:
+                    cues.append(Cue(x=point[0], y=point[1], kind=det.state))
+            elif det.label == "door" and det.state == "open":
                 free.add(point)
             elif det.label == "door" and det.state == "closed":
                 passable.append(point)
@@ -92,6 +98,7 @@ class SemanticObserver:
                 salience=salience(det.label, det.color, point, spec),
             ))
         landmarks.sort(key=lambda lm: (-lm.salience, lm.distance, lm.x, lm.y))
+        free -= set(obstacles) | set(passable)  # views disagree: the obstacle wins
         walkable = free | set(passable)
         traversable = {
             d: _to_odometry(pose, pose.theta + d.yaw_offset, self.step, 0.0) in walkable
@@ -105,6 +112,7 @@ class SemanticObserver:
             obstacles=obstacles,
             free_space=sorted(free),
             passable=passable,
+            cues=cues,
             traversable=traversable,
             target=target,
             relations=self._relations(target, landmarks),

@@ -39,6 +39,7 @@ from minigrid.envs.babyai.core.verifier import (
 from minigrid.minigrid_env import MiniGridEnv
 
 from maconav.robots.base import RobotError
+from maconav.robots.perception import PerceptionNoise, default_percept
 from maconav.tasks.judge import JudgeReport, KeyPoint, OrderedProgress
 from maconav.types import (
     Action,
@@ -142,6 +143,8 @@ class MiniGridJudge:
         self.stopped = False
         self.verifier_completed_at: int | None = None
         self.oracle_actions: int | None = None
+        #: (actions taken so far, grid cell, error kind) for every injected perception error
+        self.noise_events: list[tuple[int, tuple[int, int], str]] = []
 
     def _metres(self, cell: tuple[int, int] | np.ndarray) -> tuple[float, float]:
         return (float(cell[0]) * self.cell_size, float(cell[1]) * self.cell_size)
@@ -194,14 +197,17 @@ class MiniGridRobot:
         cell_size: float = 1.0,
         include_rgb: bool = False,
         stop_required: bool = True,
+        noise: PerceptionNoise | None = None,
     ) -> None:
         self.env = env
+        self.noise = noise
         self.seed = seed
         self.step_m = cell_size
         self.include_rgb = include_rgb
         self.stop_required = stop_required
         self._judge: MiniGridJudge | None = None
         self._over = False
+        self._rng = np.random.default_rng([seed, 0x6D61])
 
     # -- the robot side -----------------------------------------------------------------
 
@@ -211,6 +217,7 @@ class MiniGridRobot:
         check_navigable(self.env)
         # The judge flattens the mission; pickup/open/putnext missions raise here.
         self._judge = MiniGridJudge(self.env, self.step_m, self.stop_required)
+        self._rng = np.random.default_rng([self.seed, 0x6D61])  # perception noise, seeded
         self._over = False
         return self.pose()
 
@@ -249,23 +256,31 @@ class MiniGridRobot:
         grid, vis = self.env.gen_obs_grid()
         size = grid.width
         half = size // 2
+        dx, dy = _DIR_VEC[int(self.env.agent_dir)]
+        ax, ay = (int(v) for v in self.env.agent_pos)
+        perceive = getattr(self.env, "perceive_cell", None)
         detections: list[Detection] = []
         free: list[tuple[float, float]] = []
         for j in range(grid.height):
             for i in range(size):
                 if not vis[i, j]:
                     continue
-                forward = float((size - 1 - j) * self.step_m)
-                left = float((half - i) * self.step_m)
-                obj = grid.get(i, j)
-                if obj is None:
+                ahead, aside = size - 1 - j, half - i
+                percept = default_percept(grid.get(i, j))
+                cell = (ax + ahead * dx + aside * dy, ay + ahead * dy - aside * dx)
+                if perceive is not None:  # hazard levels: glass, glare, …
+                    percept = perceive(cell, percept, self._rng)
+                if self.noise is not None:
+                    percept, error = self.noise.apply(percept, self._rng)
+                    if error is not None:
+                        self.judge.noise_events.append((len(self.judge.actions), cell, error))
+                forward, left = float(ahead * self.step_m), float(aside * self.step_m)
+                if percept.label is None:
                     free.append((forward, left))
-                    continue
-                state = None
-                if isinstance(obj, Door):
-                    state = "locked" if obj.is_locked else ("open" if obj.is_open else "closed")
-                detections.append(Detection(label=obj.type, color=obj.color, state=state,
-                                            forward=forward, left=left))
+                    if percept.state is None:
+                        continue
+                detections.append(Detection(label=percept.label or "floor", color=percept.color,
+                                            state=percept.state, forward=forward, left=left))
         rgb = self._render_png() if self.include_rgb else None
         return View(direction=direction, yaw=math.atan2(math.sin(yaw), math.cos(yaw)),
                     detections=detections, free=free, rgb_png=rgb)

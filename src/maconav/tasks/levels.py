@@ -51,31 +51,43 @@ class ChainLevel(RoomGridLevel):
 
     def gen_mission(self) -> None:
         self.connect_all()
+        targets = self.place_objects()
+        self.place_agent()
+        self.check_objs_reachable()
+        self.instrs = self.chain_mission(targets)
+
+    def place_objects(self) -> list[tuple[str, str]]:
+        """K uniquely described targets, consecutive ones in different rooms, and
+        distractors that share no description with them; returns the targets."""
         combos = [(t, c) for t in TARGET_TYPES for c in COLOR_NAMES]
         order = list(range(len(combos)))
         self.np_random.shuffle(order)
         targets = [combos[i] for i in order[: self.num_targets]]
         others = [combos[i] for i in order[self.num_targets:]]
         last_room: tuple[int, int] | None = None
+        self.target_rooms: list[tuple[int, int]] = []
         for kind, color in targets:
             while True:  # consecutive targets in different rooms: long horizons
                 room = (self._rand_int(0, self.num_cols), self._rand_int(0, self.num_rows))
                 if room != last_room:
                     break
             self.add_object(room[0], room[1], kind, color)
+            self.target_rooms.append(room)
             last_room = room
         for _ in range(self.num_dists):
             kind, color = self._rand_elem(others)
             self.add_object(self._rand_int(0, self.num_cols), self._rand_int(0, self.num_rows),
                             kind, color)
-        self.place_agent()
-        self.check_objs_reachable()
+        return targets
+
+    def chain_mission(self, targets: list[tuple[str, str]]) -> OrderedInstr:
+        """The ordered go-to chain, phrased with one of ``PATTERNS``."""
         instrs = [GoToInstr(ObjDesc(kind, color)) for kind, color in targets]
         phrases = [f"the {color} {kind}" for kind, color in targets]
         first, middle, last = self._rand_elem(PATTERNS)
         text = first.format(phrases[0])
         text += "".join(middle.format(p) for p in phrases[1:-1]) + last.format(phrases[-1])
-        self.instrs = OrderedInstr(instrs, text)
+        return OrderedInstr(instrs, text)
 
     def validate_instrs(self, instr: Any) -> None:
         if isinstance(instr, OrderedInstr):

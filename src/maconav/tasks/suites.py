@@ -18,6 +18,8 @@ import minigrid  # noqa: F401  (registers the BabyAI environments)
 from minigrid.minigrid_env import MiniGridEnv
 
 from maconav.robots.minigrid import MiniGridRobot, UnsupportedMissionError
+from maconav.robots.perception import PerceptionNoise
+from maconav.tasks.hazards import HazardLevel
 from maconav.tasks.levels import ChainLevel
 
 BABYAI_PREFIX = "babyai:"
@@ -39,10 +41,11 @@ class Suite:
     description: str
     make_env: Callable[[], MiniGridEnv]
     cell_size: float = 1.0
+    noise: PerceptionNoise | None = None
 
     def make_robot(self, seed: int, include_rgb: bool = False) -> MiniGridRobot:
         return MiniGridRobot(self.make_env(), seed=seed, cell_size=self.cell_size,
-                             include_rgb=include_rgb)
+                             include_rgb=include_rgb, noise=self.noise)
 
     def seeds(self, episodes: int, seed_offset: int = 0) -> list[int]:
         if episodes < 0 or seed_offset < 0:
@@ -102,3 +105,12 @@ register_suite(Suite("chain-3", "ordered chain of 3 uniquely described targets, 
                      lambda: ChainLevel(num_targets=3)))
 register_suite(Suite("chain-5", "ordered chain of 5 uniquely described targets, 3×3 rooms",
                      lambda: ChainLevel(num_targets=5)))
+register_suite(Suite("hazard-glass", "3 ordered targets; glass panes in doorways on the route, "
+                     "glare decoys", lambda: HazardLevel(num_targets=3, glass_panes=3, decoys=3)))
+register_suite(Suite("hazard-noise", "chain-3 with missed, hallucinated and mislabelled objects",
+                     lambda: ChainLevel(num_targets=3),
+                     noise=PerceptionNoise(missed=0.15, hallucinated=0.004, wrong_colour=0.05)))
+register_suite(Suite("hazard-mixed", "glass doorways, glare decoys, dead ends and perception "
+                     "noise; 3 ordered targets",
+                     lambda: HazardLevel(num_targets=3, glass_panes=2, decoys=2, dead_ends=2),
+                     noise=PerceptionNoise(missed=0.1, hallucinated=0.002, wrong_colour=0.03)))
