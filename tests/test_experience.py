@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -36,11 +37,11 @@ from maconav.experience import (
 from maconav.types import Experience
 
 
-def make(i: int | str, features: str | None = None, **fields: str) -> Experience:
+def make(i: int | str, features: str | None = None, **fields: Any) -> Experience:
     values = {"f_err": "door looks open", "a_err": "MoveForward",
               "cause": "transparent obstacle", "a_corr": "turn left and detour"}
-    return Experience(id=f"e{i}", features=features or f"scene {i}: a glass door ahead",
-                      **{**values, **fields})
+    return Experience.model_validate({"id": f"e{i}", "features": features or
+                                      f"scene {i}: a glass door ahead", **values, **fields})
 
 
 def reference_top_k(vectors: np.ndarray, query: np.ndarray, k: int) -> list[tuple[int, float]]:
@@ -218,9 +219,8 @@ def test_memory_agent_uses_a_persistent_bank(tmp_path: Path) -> None:
     with ExperienceBank.open(tmp_path / "bank") as bank:
         memory = MemoryAgent(bank)
         memory.store([make(0, "glass door in the doorway")])
-        alert = memory.risk("glass door in the doorway")
-        assert alert is not None and alert.experience_id == "e0" and alert.similarity > 0.8
-        assert memory.risk("red ball on the floor") is None
+        (best, score), = memory.retrieve("glass door in the doorway", k=3)
+        assert best.id == "e0" and score > memory.tau_risk
     assert len(ExperienceBank.open(tmp_path / "bank", read_only=True)) == 1
 
 
@@ -349,6 +349,18 @@ def test_missing_committed_data_is_corruption(tmp_path: Path) -> None:
         handle.truncate(256 * 4 + 10)
     with pytest.raises(BankCorruptError, match="vectors.f32"):
         ExperienceBank.open(tmp_path)
+
+
+def test_garbled_committed_metadata_is_corruption(tmp_path: Path) -> None:
+    with ExperienceBank.open(tmp_path) as bank:
+        bank.add_many([make(0), make(1)])
+    blob = (tmp_path / "experiences.jsonl").read_bytes()
+    (tmp_path / "experiences.jsonl").write_bytes(blob.replace(b'"row":1', b'"row":7'))
+    with pytest.raises(BankCorruptError, match=r"experiences.jsonl, line 2"):
+        ExperienceBank.open(tmp_path, read_only=True)
+    (tmp_path / "experiences.jsonl").write_bytes(b"{" + blob[1:].replace(b"{", b"[", 1))
+    with pytest.raises(BankCorruptError, match=r"experiences.jsonl, line 1"):
+        ExperienceBank.open(tmp_path, read_only=True)
 
 
 def test_torn_tails_are_dropped(tmp_path: Path) -> None:

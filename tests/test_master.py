@@ -214,8 +214,9 @@ class FakeExecutor:
         self.alternatives.append(vetoed)
         return self._proposal(self.alt, f"instead of {vetoed.action.value}")
 
-    def observe_outcome(self, proposal: ActionProposal, outcome: ActionOutcome) -> None:
+    def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
         self.outcomes.append((proposal, outcome))
+        return "marked by the fake"
 
 
 class FakeMemory:
@@ -429,7 +430,7 @@ def test_an_empty_plan_fails_from_planning() -> None:
 def test_a_blocked_move_goes_through_reflection() -> None:
     # a ball beyond the wall can never be reached: the executor keeps pushing into the wall
     robot, executor = Corridor(targets=[("ball", "red", 9)], wall=2), FakeExecutor()
-    record = run(make_master(executor=executor,
+    record = run(make_master(executor=executor, local=FakeLocal(),
                              config=MasterConfig(max_steps_base=4, max_steps_per_subtask=0)),
                  robot)
     assert_legal_trace(record)
@@ -442,8 +443,20 @@ def test_a_blocked_move_goes_through_reflection() -> None:
     assert trace[:i].count(("ACTION", "EVALUATION")) == 1  # the first move went fine
     assert trace.count(("ACTION", "REFLECTION")) == 3
     assert trace[-1] == ("REFLECTION", "FAILED")  # the budget also ends from REFLECTION
-    # the executor heard about each blocked move
-    assert [o.status for _, o in executor.outcomes] == statuses
+    # the executor was told to mark the map after each blocked move, and only then
+    assert [o.status for _, o in executor.outcomes] == [OutcomeStatus.BLOCKED] * 3
+    assert "marked by the fake" in record.trace[i + 1].summary
+
+
+def test_without_local_reflection_a_blocked_move_goes_unnoticed() -> None:
+    robot, executor = Corridor(targets=[("ball", "red", 9)], wall=2), FakeExecutor()
+    record = run(make_master(executor=executor, local=FakeLocal(),
+                             config=MasterConfig(max_steps_base=4, max_steps_per_subtask=0,
+                                                 local_reflection=False)),
+                 robot)
+    assert [s.outcome.status for s in record.steps][1:] == [OutcomeStatus.BLOCKED] * 3
+    assert ("ACTION", "REFLECTION") not in phases(record)
+    assert executor.outcomes == [] and all(not s.reflections for s in record.steps)
 
 
 def test_post_check_decides_the_mismatch_when_local_reflection_is_on() -> None:

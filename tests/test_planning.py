@@ -267,14 +267,14 @@ def _step(pose_after: Pose, scene: SceneDescription) -> StepRecord:
 )
 def test_verify_done_when_the_landmark_is_in_the_front_cell(pose: Pose,
                                                             front: tuple[int, int]) -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     verdict = planner.verify(_subtask(), _scene(pose, _landmark("ball", "red", *front)), [])
     assert verdict.done
     assert verdict.progress == 1.0
 
 
 def test_verify_two_cells_ahead_is_progress_but_not_done() -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     near = planner.verify(_subtask(), _scene(Pose(x=0, y=0, theta=0),
                                              _landmark("ball", "red", 2, 0)), [])
     far = planner.verify(_subtask(), _scene(Pose(x=0, y=0, theta=0),
@@ -285,7 +285,7 @@ def test_verify_two_cells_ahead_is_progress_but_not_done() -> None:
 
 
 def test_verify_a_matching_colour_of_the_wrong_type_is_not_done() -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     verdict = planner.verify(_subtask(), _scene(Pose(x=0, y=0, theta=0),
                                                 _landmark("key", "red", 1, 0)), [])
     assert not verdict.done
@@ -293,14 +293,14 @@ def test_verify_a_matching_colour_of_the_wrong_type_is_not_done() -> None:
 
 
 def test_verify_any_object_of_the_colour_matches() -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     verdict = planner.verify(_subtask(label=None, color="grey"),
                              _scene(Pose(x=0, y=0, theta=0), _landmark("key", "grey", 1, 0)), [])
     assert verdict.done
 
 
 def test_verify_respects_the_location_relative_to_the_start() -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     pose = Pose(x=0, y=-2, theta=0)  # a red ball right in front, but on the start's right
     scene = _scene(pose, _landmark("ball", "red", 1, -2))
     assert not planner.verify(_subtask(location="left"), scene, []).done
@@ -308,7 +308,7 @@ def test_verify_respects_the_location_relative_to_the_start() -> None:
 
 
 def test_verify_takes_the_latest_pose_from_the_history() -> None:
-    planner = RuleBasedPlanner()
+    planner = RuleBasedPlanner(evidence=1)
     start = Pose(x=0, y=0, theta=0)
     moved = Pose(x=3, y=0, theta=0)
     # the landmark is in front of the pose after the last action, not of description.pose

@@ -38,6 +38,7 @@ import logging
 import os
 import re
 import sys
+from collections import ChainMap
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -319,7 +320,8 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     fields = {"schema_version": int, "encoder": str, "dim": int, "count": int,
               "metadata_bytes": int, "support_bytes": int}
     if not isinstance(data, dict) or any(
-        type(data.get(key)) is not kind for key, kind in fields.items()
+        type(data.get(key)) is not kind or (kind is int and data[key] < 0)
+        for key, kind in fields.items()
     ):
         raise BankCorruptError(
             f"corrupt manifest {path / _MANIFEST}: expected fields {sorted(fields)}"
@@ -414,8 +416,6 @@ class _Store:
 
     def append(self, vectors: np.ndarray, metadata: bytes, support: bytes) -> None:
         """Append rows, metadata lines and support lines, then commit them atomically."""
-        if self._lock is None:
-            raise BankFrozenError(f"experience bank {self.path} was opened read-only")
         sizes, old = self._sizes(), self.committed
         for name, data in ((_VECTORS, vectors.astype("<f4").tobytes()), (_METADATA, metadata),
                            (_SUPPORT, support)):
@@ -596,19 +596,21 @@ class ExperienceBank:
         base = len(self)
         fresh: list[Experience] = []
         seen: dict[int, int] = {}  # row → sightings in this batch
-        by_id, by_content = dict(self._by_id), dict(self._by_content)
+        ids = ChainMap[str, int]({}, self._by_id)  # writes go to the batch's own map
+        contents = ChainMap[tuple[str, ...], int]({}, self._by_content)
         kept: list[str] = []
         for experience in experiences:
-            row = by_id.get(experience.id)
+            content = _content(experience)
+            row = ids.get(experience.id)
             if row is None:
-                row = by_content.get(_content(experience))
+                row = contents.get(content)
             if row is None:
                 row = base + len(fresh)
                 fresh.append(experience)
-                by_id[experience.id] = row
-                by_content.setdefault(_content(experience), row)
+                ids[experience.id] = row
+                contents.setdefault(content, row)
             known = self._experiences[row] if row < base else fresh[row - base]
-            if known.id == experience.id and _content(known) != _content(experience):
+            if known.id == experience.id and _content(known) != content:
                 log.warning("experience %r added again with different content; keeping the "
                             "first", experience.id)
             seen[row] = seen.get(row, 0) + 1

@@ -96,6 +96,7 @@ class GeoTopoMap:
         self._pose_vertices: list[int] = []
         self._traversed: set[int] = set()
         self._landmarks: dict[tuple[int, str, str | None], LandmarkSighting] = {}
+        self._by_vertex: dict[int, set[tuple[int, str, str | None]]] = {}
 
     # ------------------------------------------------------------------ geometry
 
@@ -272,6 +273,7 @@ class GeoTopoMap:
         if sighting is None:
             sighting = LandmarkSighting(vertex=v, label=label, color=color, state=state, t=t)
             self._landmarks[key] = sighting
+            self._by_vertex.setdefault(v, set()).add(key)
         else:
             sighting.state = state
             sighting.t = t
@@ -288,9 +290,15 @@ class GeoTopoMap:
         ]
         return sorted(found, key=lambda s: s.vertex)
 
+    def landmarks_at(self, vertex: int) -> list[LandmarkSighting]:
+        """Sightings stored on one vertex."""
+        return [self._landmarks[key] for key in sorted(self._by_vertex.get(vertex, ()),
+                                                       key=lambda k: (k[1], k[2] or ""))]
+
     def remove_landmark(self, vertex: int, label: str, color: str | None) -> None:
         """Forget a sighting (e.g. the landmark was seen to be gone); absent ones are ignored."""
         self._landmarks.pop((vertex, label, color), None)
+        self._by_vertex.get(vertex, set()).discard((vertex, label, color))
 
     # ------------------------------------------------------------------ summaries
 

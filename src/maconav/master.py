@@ -29,6 +29,7 @@ from maconav.agents.protocols import (
     Observer,
     Planner,
 )
+from maconav.agents.reflection import situation
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
@@ -40,6 +41,7 @@ from maconav.types import (
     Plan,
     Pose,
     ReflectionEvent,
+    RiskAlert,
     SceneDescription,
     StepRecord,
     Subtask,
@@ -218,27 +220,27 @@ class Master:
 
     def _action(self, robot: Robot, state: EpisodeState) -> Transition:
         assert state.focus is not None and state.description is not None
-        subtask, description, t = state.focus, state.description, len(self.memory.history)
+        subtask, description, t = state.focus, state.description, state.actions
+        history = self.memory.history
         self.executor.update_map(description.pose, description, t)
-        proposal = self.executor.decide(subtask, description, self.memory.history)
+        proposal = self.executor.decide(subtask, description, history)
         state.reflections = []
-        if self.local is not None and self.config.local_reflection:
-            risk = self.memory.risk(description.to_text())
-            check = self.local.pre_check(proposal, description, subtask, risk, t)
+        local = self.local if self.config.local_reflection else None
+        if local is not None:
+            risk = self._risk(state, proposal, description, t)
+            check = local.pre_check(proposal, description, subtask, risk, t)
             state.reflections.append(check)
             if check.flagged:
                 state.reflections.append(ReflectionEvent(
                     t=t, kind="veto", flagged=True, action=proposal.action, detail=check.detail))
-                proposal = self.executor.alternative(subtask, description, self.memory.history,
-                                                     proposal)
+                proposal = self.executor.alternative(subtask, description, history, proposal)
                 state.reflections.append(ReflectionEvent(
                     t=t, kind="alternative", flagged=False, action=proposal.action,
                     detail=proposal.reason))
         outcome = self._timed_env(state, lambda: robot.execute(proposal.action))
-        self.executor.observe_outcome(proposal, outcome)
-        mismatch = outcome.status is not proposal.expected
-        if self.local is not None and self.config.local_reflection:
-            check = self.local.post_check(proposal, outcome, t)
+        mismatch = False
+        if local is not None:
+            check = local.post_check(proposal, outcome, t)
             state.reflections.append(check)
             mismatch = check.flagged
         self._record(state, proposal, outcome, description.pose)
@@ -253,13 +255,30 @@ class Master:
             return Transition(Phase.REFLECTION, "executor", summary)
         return Transition(Phase.EVALUATION, "executor", summary)
 
+    def _risk(self, state: EpisodeState, proposal: ActionProposal,
+              description: SceneDescription, t: int) -> RiskAlert | None:
+        """Match the proposal's situation F_t against stored failures; log the retrieval."""
+        features = situation(proposal, description, self.executor.map.step)
+        if features is None:
+            return None
+        alert = self.memory.risk(features)
+        if alert is None:
+            return None
+        state.reflections.append(ReflectionEvent(
+            t=t, kind="retrieval", flagged=alert.cleared, action=proposal.action,
+            features=features, experience_id=alert.experience_id, similarity=alert.similarity,
+            detail=f"top-1 {alert.experience_id} at {alert.similarity:.2f}: {alert.advice}"))
+        return alert if alert.cleared else None
+
     def _reflection(self, robot: Robot, state: EpisodeState) -> Transition:
+        """Local reflection found a mismatch: mark the map, then re-decide."""
         assert state.proposal is not None and state.outcome is not None
-        if len(self.memory.history) >= state.budget:
-            return self._out_of_budget(state, "memory")
-        return Transition(Phase.PERCEPTION, "memory",
+        marked = self.executor.on_mismatch(state.proposal, state.outcome)
+        if state.actions >= state.budget:
+            return self._out_of_budget(state, "executor")
+        return Transition(Phase.PERCEPTION, "executor",
                           f"expected {state.proposal.expected.value}, got "
-                          f"{state.outcome.status.value}; map updated, re-deciding")
+                          f"{state.outcome.status.value}; {marked}; re-deciding")
 
     def _evaluation(self, robot: Robot, state: EpisodeState) -> Transition:
         assert state.plan is not None and state.description is not None
@@ -284,7 +303,7 @@ class Master:
                 self._record(state, proposal, outcome, pose)
                 state.reason = "all subtasks done; Stop sent"
                 return Transition(Phase.DONE, "planner", "; ".join(evidence + ["Stop"]))
-        if len(self.memory.history) >= state.budget:
+        if state.actions >= state.budget:
             return self._out_of_budget(state, "planner")
         return Transition(Phase.PERCEPTION, "planner", "; ".join(evidence) or "not done yet")
 

@@ -274,20 +274,26 @@ class ActionOutcome(Model):
 
 
 class ReflectionEvent(Model):
-    """A local-reflection check, veto, alternative or outcome comparison."""
+    """A local-reflection check, retrieval, veto, alternative or outcome comparison."""
 
     t: int
-    kind: str = Field(description="pre_check / veto / alternative / post_check / rollback")
+    kind: str = Field(
+        description="retrieval / pre_check / veto / alternative / post_check / rollback")
     flagged: bool
     detail: str
     action: Action | None = None
+    features: str | None = Field(default=None, description="F_t, the situation checked")
+    experience_id: str | None = Field(default=None, description="top-1 retrieved experience")
+    similarity: float | None = None
 
 
 class RiskAlert(Model):
-    """Sim(Ψ(F_t), Ψ(F_err)) > τ_risk: a past failure resembles the present."""
+    """The stored failure most similar to the present; ``cleared`` when Sim > τ_risk."""
 
     experience_id: str
     similarity: float
+    cleared: bool
+    cause: str
     advice: str
 
 

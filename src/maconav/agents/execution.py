@@ -34,6 +34,7 @@ from maconav.types import (
 _HEADING_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
 State = tuple[int, int]  # (vertex, heading index)
+_MAX_EVIDENCE = 3
 
 
 class MapExecutor:
@@ -45,20 +46,29 @@ class MapExecutor:
         gain_cap: int = 30,
         gain_weight: float = 0.5,
         commitment: float = 4.0,
+        patience: int = 4,
     ) -> None:
         """``gain_*`` weigh a frontier by the unknown region behind it (in actions per cell,
-        capped); ``commitment`` is the bonus, in actions, for keeping the last frontier."""
+        capped); ``commitment`` is the bonus, in actions, for keeping the last frontier;
+        ``patience`` is how many times the robot turns to look again before it gives up."""
         self.step = step
         self.gain_cap = gain_cap
         self.gain_weight = gain_weight
         self.commitment = commitment
+        self.patience = patience
+        self._looks = 0
         self._explore_goal: int | None = None
+        self._suspect: set[tuple[int, int]] = set()
+        self._evidence: dict[tuple[int, str, str | None], int] = {}
         self.map = GeoTopoMap(step)
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
         self.map.add_pose(pose)
         self._explore_goal = None
+        self._suspect = set()
+        self._evidence = {}
+        self._looks = 0
 
     # -- mapping ---------------------------------------------------------------------------
 
@@ -73,15 +83,38 @@ class MapExecutor:
         ):
             for x, y in points:
                 self.map.mark(x, y, status)
+        # Landmark evidence: +1 each time seen, −1 each time the cell is seen without it
+        # (free, or holding something else); a sighting below zero is forgotten. One
+        # missed detection does not erase a target, a one-off hallucination does not last.
+        for x, y in description.free_space:
+            v = self.map.find_vertex(x, y)
+            if v is not None:
+                for sighting in self.map.landmarks_at(v):
+                    self._contradict(v, sighting.label, sighting.color)
         for lm in description.landmarks:
+            v = self.map.vertex_at(lm.x, lm.y)
+            for sighting in self.map.landmarks_at(v):
+                if (sighting.label, sighting.color) != (lm.label, lm.color):
+                    self._contradict(v, sighting.label, sighting.color)
+            key = (v, lm.label, lm.color)
+            self._evidence[key] = min(max(self._evidence.get(key, 0), 0) + 1, _MAX_EVIDENCE)
             self.map.add_landmark(lm.x, lm.y, lm.label, lm.color, lm.state, t)
 
-    def observe_outcome(self, proposal: ActionProposal, outcome: ActionOutcome) -> None:
+    def _contradict(self, vertex: int, label: str, color: str | None) -> None:
+        key = (vertex, label, color)
+        self._evidence[key] = self._evidence.get(key, 0) - 1
+        if self._evidence[key] < 0:
+            self.map.remove_landmark(vertex, label, color)
+            del self._evidence[key]
+
+    def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
         if proposal.action is Action.MOVE_FORWARD and outcome.status is OutcomeStatus.BLOCKED:
             here = self.map.vertex_at(outcome.pose.x, outcome.pose.y)
             ahead = self._ahead(here, outcome.pose.heading_index())
             if ahead is not None:
                 self.map.block(here, ahead)
+                return f"edge v{here}–v{ahead} marked blocked"
+        return "nothing to mark"
 
     # -- deciding --------------------------------------------------------------------------
 
@@ -110,22 +143,47 @@ class MapExecutor:
         history: Sequence[StepRecord],
         vetoed: ActionProposal,
     ) -> ActionProposal:
+        """Micro-planning: a vetoed MoveForward makes its edge suspect (avoided while any
+        other route exists); then plan again without the vetoed action."""
+        if vetoed.action is Action.MOVE_FORWARD:
+            here, heading = self._state(description.pose)
+            ahead = self._ahead(here, heading)
+            if ahead is not None:
+                self._suspect.add((min(here, ahead), max(here, ahead)))
         return self._plan(subtask, description.pose, forbidden=vetoed.action)
 
     def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
+        """Plan around suspect edges; through them only when nothing else is reachable."""
+        proposal = self._plan_once(subtask, pose, forbidden, avoid=self._suspect)
+        if proposal.action is Action.STOP and self._suspect:
+            proposal = self._plan_once(subtask, pose, forbidden, avoid=set())
+        if proposal.action is not Action.STOP:
+            self._looks = 0
+        elif self._looks < self.patience:
+            # perception noise can wall the robot in for a moment: look again first
+            self._looks += 1
+            action = Action.TURN_RIGHT if forbidden is Action.TURN_LEFT else Action.TURN_LEFT
+            return ActionProposal(action=action, expected=OutcomeStatus.TURNED,
+                                  reason=f"nothing reachable to explore; looking again "
+                                         f"({self._looks}/{self.patience})")
+        return proposal
+
+    def _plan_once(self, subtask: Subtask, pose: Pose, forbidden: Action | None,
+                   avoid: set[tuple[int, int]]) -> ActionProposal:
         start = self._state(pose)
-        dist, parent = self._search(start, forbidden)
+        dist, parent = self._search(start, forbidden, avoid)
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
         if start in goals:
             # Facing the target already, but the verifier has not seen an action yet:
-            # an action that keeps the facing (a blocked MoveForward) confirms it.
+            # an action that keeps the facing (a blocked MoveForward) confirms it. A door
+            # would open instead, so any other action will do and the plan turns back.
             facing_door = self.map.status(self._ahead(*start) or start[0]) is CellStatus.PASSABLE
             if not facing_door and forbidden is not Action.MOVE_FORWARD:
                 return ActionProposal(action=Action.MOVE_FORWARD, target_vertex=start[0],
                                       expected=OutcomeStatus.BLOCKED,
                                       reason=f"facing the {phrase}; confirm by pressing on")
-            goals = set()  # plan a round trip instead
+            goals = set()
         reached = [g for g in goals if g in dist and g != start]
         if reached:
             goal = min(reached, key=lambda g: (dist[g], g))
@@ -202,26 +260,29 @@ class MapExecutor:
         di, dj = _HEADING_VEC[heading]
         return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
 
-    def _moves(self, state: State) -> Iterable[tuple[State, Action]]:
+    def _moves(self, state: State, avoid: set[tuple[int, int]]) -> Iterable[tuple[State, Action]]:
         v, h = state
         yield (v, (h + 1) % 4), Action.TURN_LEFT
         yield (v, (h - 1) % 4), Action.TURN_RIGHT
         i, j = self.map.lattice(v)
         di, dj = _HEADING_VEC[h]
         for u in self.map.neighbors(v):
-            if self.map.lattice(u) == (i + di, j + dj):
+            if self.map.lattice(u) == (i + di, j + dj) and (min(u, v), max(u, v)) not in avoid:
                 yield (u, h), Action.MOVE_FORWARD
 
     def _search(
-        self, start: State, forbidden: Action | None = None
+        self, start: State, forbidden: Action | None = None,
+        avoid: set[tuple[int, int]] | None = None,
     ) -> tuple[dict[State, int], dict[State, tuple[State, Action]]]:
-        """BFS over (vertex, heading); ``forbidden`` is excluded as the first action."""
+        """BFS over (vertex, heading); ``forbidden`` is excluded as the first action and
+        the ``avoid`` edges are not driven."""
         dist = {start: 0}
         parent: dict[State, tuple[State, Action]] = {}
         queue = deque([start])
+        avoid = avoid or set()
         while queue:
             state = queue.popleft()
-            for nxt, action in self._moves(state):
+            for nxt, action in self._moves(state, avoid):
                 if state == start and action is forbidden:
                     continue
                 if nxt not in dist:

@@ -2,8 +2,8 @@
 
 >>> memory = MemoryAgent()
 >>> memory.reset("go to the red ball")
->>> len(memory.history), memory.retrieve("red ball")
-(0, [])
+>>> len(memory.history), memory.retrieve("red ball"), memory.risk("glare ahead")
+(0, [], None)
 """
 
 from __future__ import annotations
@@ -15,12 +15,28 @@ from maconav.types import Experience, RiskAlert, StepRecord
 
 
 class MemoryAgent:
-    """Keeps H = {(t, s_t, a_t, O_t, M_t)} and retrieves experiences by similarity."""
+    """Keeps H = {(t, s_t, a_t, O_t, M_t)} and retrieves experiences by similarity.
 
-    def __init__(self, bank: ExperienceBank | None = None, tau_risk: float = 0.8) -> None:
+    ``retrieval=False`` and ``keep_history=1`` make the "no memory" ablation: no
+    hints, no risk alerts, and only the latest step remembered. ``writable=False``
+    keeps test episodes from writing into the bank (train/test hygiene).
+    """
+
+    def __init__(
+        self,
+        bank: ExperienceBank | None = None,
+        tau_risk: float = 0.8,
+        retrieval: bool = True,
+        writable: bool = True,
+        keep_history: int | None = None,
+    ) -> None:
         self.bank = bank if bank is not None else ExperienceBank()
         self.tau_risk = tau_risk
+        self.retrieval = retrieval
+        self.writable = writable
+        self.keep_history = keep_history
         self.instruction = ""
+        self.discarded = 0
         self._history: list[StepRecord] = []
 
     def reset(self, instruction: str) -> None:
@@ -29,24 +45,32 @@ class MemoryAgent:
 
     def record(self, step: StepRecord) -> None:
         self._history.append(step)
+        if self.keep_history is not None:
+            del self._history[: -self.keep_history]
 
     @property
     def history(self) -> Sequence[StepRecord]:
         return self._history
 
     def retrieve(self, query: str, k: int = 3) -> list[tuple[Experience, float]]:
+        if not self.retrieval or not len(self.bank):
+            return []
         return self.bank.search(query, k)
 
     def risk(self, features: str) -> RiskAlert | None:
-        """A risk alert when a stored failure scene is similar enough (Sim > τ_risk)."""
-        best = self.bank.search(features, k=1)
-        if not best or best[0][1] <= self.tau_risk:
+        """The most similar stored failure; ``cleared`` when Sim > τ_risk (None: empty bank)."""
+        best = self.retrieve(features, k=1)
+        if not best:
             return None
         experience, score = best[0]
         return RiskAlert(experience_id=experience.id, similarity=score,
-                         advice=f"{experience.cause}: instead of {experience.a_err}, "
+                         cleared=score > self.tau_risk, cause=experience.cause,
+                         advice=f"{experience.cause}; instead of {experience.a_err}, "
                                 f"{experience.a_corr}")
 
     def store(self, experiences: Sequence[Experience]) -> None:
+        if not self.writable:
+            self.discarded += len(experiences)
+            return
         for experience in experiences:
             self.bank.add(experience)

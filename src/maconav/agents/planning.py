@@ -142,11 +142,20 @@ def front_point(pose: Pose, step: float) -> tuple[float, float]:
 
 
 class RuleBasedPlanner:
-    """Deterministic decomposition and verification, no LLM."""
+    """Deterministic decomposition and verification, no LLM.
 
-    def __init__(self, step: float = 1.0, tau: float = 0.95) -> None:
+    Dynamic verification is robust to perception noise: a subtask is done only
+    when ``evidence`` consecutive captures (the latest and the ones before it in
+    H) all show a matching landmark at the cell now in front of the robot.
+    ``evidence=1`` trusts a single capture (the "no-verification" ablation).
+    """
+
+    def __init__(self, step: float = 1.0, tau: float = 0.95, evidence: int = 2) -> None:
+        if evidence < 1:
+            raise ValueError(f"evidence must be >= 1, got {evidence}")
         self.step = step
         self.tau = tau
+        self.evidence = evidence
 
     def decompose(self, instruction: str, hints: Retrieved) -> Plan:
         groups = split_instruction(instruction)
@@ -167,18 +176,32 @@ class RuleBasedPlanner:
     def verify(
         self, subtask: Subtask, description: SceneDescription, history: Sequence[StepRecord]
     ) -> Verification:
-        """Done when a matching landmark is in the cell right in front of the latest pose."""
+        """Done when a matching landmark is in the cell in front of the latest pose, in
+        ``evidence`` consecutive captures."""
         pose = history[-1].outcome.pose if history else description.pose
         fx, fy = front_point(pose, self.step)
         found = self.matching(subtask, description.landmarks)
+        phrase = subtask.landmark.phrase()
         if not found:
-            return Verification(progress=0.0, done=False,
-                                evidence=f"no {subtask.landmark.phrase()} in view")
+            return Verification(progress=0.0, done=False, evidence=f"no {phrase} in view")
         gap = min(math.hypot(lm.x - fx, lm.y - fy) for lm in found)
-        if gap < self.step / 2:
-            return Verification(progress=1.0, done=True,
-                                evidence=f"facing the {subtask.landmark.phrase()}, adjacent")
-        # progress decays with the number of steps still needed to face the target
-        progress = min(self.tau - 0.05, 1.0 / (1.0 + gap / self.step))
-        return Verification(progress=round(progress, 6), done=progress >= self.tau,
-                            evidence=f"{subtask.landmark.phrase()} {gap:.1f} m from the front")
+        if gap >= self.step / 2:
+            # progress decays with the number of steps still needed to face the target
+            progress = min(self.tau - 0.05, 1.0 / (1.0 + gap / self.step))
+            return Verification(progress=round(progress, 6), done=False,
+                                evidence=f"{phrase} {gap:.1f} m from the front")
+        # ``description`` is the latest capture, the observation of history[-1]
+        earlier = [s.observation for s in history[:-1]][-(self.evidence - 1):] \
+            if self.evidence > 1 else []
+        agreeing = 1 + sum(self._shows(subtask, obs, fx, fy) for obs in earlier)
+        if agreeing < self.evidence:
+            return Verification(progress=round(self.tau * agreeing / self.evidence, 6),
+                                done=False, evidence=f"{phrase} in front, seen in {agreeing} "
+                                                     f"of {self.evidence} captures")
+        return Verification(progress=1.0, done=True,
+                            evidence=f"facing the {phrase}, adjacent"
+                                     + (f", in {agreeing} captures" if self.evidence > 1 else ""))
+
+    def _shows(self, subtask: Subtask, obs: SceneDescription, fx: float, fy: float) -> bool:
+        return any(math.hypot(lm.x - fx, lm.y - fy) < self.step / 2
+                   for lm in self.matching(subtask, obs.landmarks))

@@ -88,8 +88,9 @@ class Executor(Protocol):
         """Micro-planning after a veto: a different action for the same situation."""
         ...
 
-    def observe_outcome(self, proposal: ActionProposal, outcome: ActionOutcome) -> None:
-        """Learn from what happened (e.g. remember a blocked edge)."""
+    def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
+        """Local reflection found the outcome differs from the expectation: mark the map
+        (e.g. a blocked edge) and say what was marked."""
         ...
 
 

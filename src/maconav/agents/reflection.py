@@ -1,8 +1,18 @@
-"""Rule-based local reflection R_local(a_t, O_t, M_t, s_current).
+"""Local and global reflection, rule-based.
 
-Before an action: flag a MoveForward into a direction the description reports
-as blocked, and any memory risk alert. After it: flag an outcome that differs
-from the expectation (no motion when motion was expected).
+Local reflection R_local(a_t, O_t, M_t, s_current), before an action:
+- it flags a MoveForward into a direction the description reports as blocked;
+- it flags a MoveForward whose situation F_t resembles a stored failure,
+  Sim(Ψ(F_t), Ψ(F_err)) > τ_risk; the memory agent supplies the RiskAlert.
+
+After the action, it flags an outcome that differs from the expectation, for
+example no motion when motion was expected.
+
+Global reflection reviews H at the end of an episode:
+- it cuts H into segments at subtask switches, at stagnation and at action
+  oscillation;
+- it attributes root causes to the failed or inefficient segments;
+- it emits experiences e_k = ⟨ID, F, T, I = (F_err, a_err, cause, a_corr)⟩.
 
 >>> from maconav.types import Action, ActionProposal, OutcomeStatus, ActionOutcome, Pose
 >>> p = ActionProposal(action=Action.MOVE_FORWARD, expected=OutcomeStatus.MOVED, reason="")
@@ -14,17 +24,60 @@ True
 
 from __future__ import annotations
 
+import hashlib
+import math
+from collections.abc import Sequence
+
+from pydantic import Field
+
 from maconav.types import (
     Action,
     ActionOutcome,
     ActionProposal,
     Direction,
+    Experience,
+    Model,
     OutcomeStatus,
     ReflectionEvent,
     RiskAlert,
     SceneDescription,
+    StepRecord,
     Subtask,
 )
+
+#: The causes global reflection can attribute; MRA compares them with hazard ground truth.
+TRANSPARENT = "transparent obstacle"
+UNSEEN = "unseen obstacle"
+DEAD_END = "dead end"
+OSCILLATION = "oscillation"
+
+
+def situation(proposal: ActionProposal, description: SceneDescription,
+              step: float = 1.0) -> str | None:
+    """F_t for a proposed MoveForward: what lies in the cell ahead, as text.
+
+    Turns cannot collide, so they have no risk features (None).
+    """
+    if proposal.action is not Action.MOVE_FORWARD:
+        return None
+    pose = description.pose
+    ahead = (round(pose.x + step * math.cos(pose.theta), 6),
+             round(pose.y + step * math.sin(pose.theta), 6))
+    obstacles = {(round(x, 6), round(y, 6)) for x, y in description.obstacles}
+    side = [(round(ahead[0] + step * math.cos(pose.theta + s), 6),
+             round(ahead[1] + step * math.sin(pose.theta + s), 6)) for s in (math.pi / 2,
+                                                                             -math.pi / 2)]
+    cues = sorted({c.kind for c in description.cues
+                   if math.dist((c.x, c.y), ahead) < step / 2})
+    free = {(round(x, 6), round(y, 6)) for x, y in description.free_space}
+    what = "floor" if ahead in free else "closed door" if ahead in {
+        (round(x, 6), round(y, 6)) for x, y in description.passable} else "unknown"
+    words = [f"move forward onto {what} ahead"]
+    if cues:
+        words.append("with " + " and ".join(cues) + " on the floor")
+    if all(s in obstacles for s in side):
+        words.append("in a narrow gap between walls")
+    return " ".join(words)
 
 
 class RuleBasedLocalReflector:
@@ -42,10 +95,11 @@ class RuleBasedLocalReflector:
                 and not description.traversable.get(Direction.FRONT, True)):
             return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
                                    detail="MoveForward into a direction reported as blocked")
-        if risk is not None:
+        if risk is not None and proposal.action is Action.MOVE_FORWARD:
             return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
                                    detail=f"risk {risk.similarity:.2f} ({risk.experience_id}): "
-                                          f"{risk.advice}")
+                                          f"{risk.advice}", experience_id=risk.experience_id,
+                                   similarity=risk.similarity)
         return ReflectionEvent(t=t, kind="pre_check", flagged=False, action=proposal.action,
                                detail="consistent with the description")
 
@@ -56,3 +110,111 @@ class RuleBasedLocalReflector:
                   if flagged else f"{outcome.status.value} as expected")
         return ReflectionEvent(t=t, kind="post_check", flagged=flagged, action=proposal.action,
                                detail=detail)
+
+
+class Segment(Model):
+    """A piece of H between cut points, with why it was cut and how it went."""
+
+    start: int
+    end: int = Field(description="exclusive")
+    subtask: int | None
+    cut: str = Field(description="subtask / stagnation / oscillation / end")
+    collisions: list[int] = Field(default_factory=list, description="steps with a blocked move")
+
+
+class RuleBasedGlobalReflector:
+    """Post-mortem over H: segmentation, root causes, experience tuples."""
+
+    def __init__(self, stagnation: int = 12, oscillation: int = 6) -> None:
+        self.stagnation = stagnation
+        self.oscillation = oscillation
+
+    def segment(self, history: Sequence[StepRecord]) -> list[Segment]:
+        """Cut H at subtask switches, at ``stagnation`` steps without a new cell, and at
+        ``oscillation`` consecutive steps that alternate between two poses."""
+        segments: list[Segment] = []
+        start, seen, last_new = 0, set(), 0
+        for t, step in enumerate(history):
+            cell = (round(step.outcome.pose.x), round(step.outcome.pose.y))
+            if cell not in seen:
+                seen.add(cell)
+                last_new = t
+            cut = None
+            if t + 1 < len(history) and history[t + 1].subtask != step.subtask:
+                cut = "subtask"
+            elif t - last_new >= self.stagnation:
+                cut, last_new = "stagnation", t
+            elif self._oscillating(history[start:t + 1]):
+                cut = "oscillation"
+            if cut is not None or t + 1 == len(history):
+                segments.append(Segment(
+                    start=start, end=t + 1, subtask=history[start].subtask, cut=cut or "end",
+                    collisions=[s.t for s in history[start:t + 1]
+                                if s.action is Action.MOVE_FORWARD
+                                and s.outcome.status is OutcomeStatus.BLOCKED
+                                and not s.reason.startswith("facing")]))
+                start = t + 1
+        return segments
+
+    def _oscillating(self, steps: Sequence[StepRecord]) -> bool:
+        if len(steps) < self.oscillation:
+            return False
+        poses = [(round(s.outcome.pose.x), round(s.outcome.pose.y), s.outcome.pose.heading_index())
+                 for s in steps[-self.oscillation:]]
+        return len(set(poses)) == 2 and all(a != b for a, b in zip(poses, poses[1:],
+                                                                   strict=False))
+
+    def review(self, history: Sequence[StepRecord], instruction: str,
+               outcome: str) -> list[Experience]:
+        experiences: dict[str, Experience] = {}
+        for segment in self.segment(history):
+            for t in segment.collisions:
+                exp = self._collision(history, t, instruction)
+                if exp is not None:
+                    experiences.setdefault(exp.id, exp)
+            if segment.cut in ("stagnation", "oscillation"):
+                exp = self._stuck(history, segment, instruction)
+                experiences.setdefault(exp.id, exp)
+        return list(experiences.values())
+
+    def _collision(self, history: Sequence[StepRecord], t: int,
+                   instruction: str) -> Experience | None:
+        step = history[t]
+        features = situation(ActionProposal(action=Action.MOVE_FORWARD,
+                                            expected=OutcomeStatus.MOVED, reason=""),
+                             step.observation)
+        # Only distinctive situations make experiences: "floor ahead" alone would match
+        # every forward move and veto them all.
+        if features is None or not (" with " in features or "narrow gap" in features):
+            return None
+        if "floor ahead" in features:
+            cause = f"{TRANSPARENT}: the floor ahead looked walkable but blocked the robot"
+            fix = "treat the cell as blocked and route through another doorway"
+        else:
+            cause = f"{UNSEEN}: the cell ahead was not known to be free"
+            fix = "turn to look before moving into unknown space"
+        return _experience(features, "MoveForward", cause, fix, history, t, instruction)
+
+    def _stuck(self, history: Sequence[StepRecord], segment: Segment,
+               instruction: str) -> Experience:
+        step = history[segment.end - 1]
+        cause = DEAD_END if segment.cut == "stagnation" else OSCILLATION
+        features = f"exploring with {len(step.observation.obstacles)} obstacles in view; " \
+                   f"{step.observation.summary}"
+        fix = ("leave the area and explore the nearest doorway" if cause == DEAD_END
+               else "commit to one frontier instead of alternating")
+        return _experience(features, step.action.value, f"{cause}: no progress for "
+                           f"{segment.end - segment.start} steps", fix, history,
+                           segment.end - 1, instruction)
+
+
+def _experience(features: str, a_err: str, cause: str, a_corr: str,
+                history: Sequence[StepRecord], t: int, instruction: str) -> Experience:
+    digest = hashlib.blake2b(f"{features}|{a_err}|{cause.split(':')[0]}".encode(),
+                             digest_size=8).hexdigest()
+    window = history[max(0, t - 5): t + 1]
+    return Experience(
+        id=f"exp-{digest}", features=features, f_err=features, a_err=a_err, cause=cause,
+        a_corr=a_corr,
+        trajectory=[(s.pose.x, s.pose.y, s.action.value) for s in window],
+    )
