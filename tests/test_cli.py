@@ -15,8 +15,9 @@ from maconav.eval.metrics import SuiteMetrics
 from maconav.eval.runner import EpisodeResult, RunManifest
 from maconav.types import TraceEvent
 
+# the keys, plus hit_rate and collisions (the reflection issue's figures)
 METRIC_KEYS = {"suite", "episodes", "seed_offset", "NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR",
-               "RA", "RSR", "MRA", "llm_calls_per_step", "wall_s"}
+               "RA", "RSR", "MRA", "hit_rate", "collisions", "llm_calls_per_step", "wall_s"}
 TRACE_LINE = re.compile(r"t=\s*(\d+)\s+(\w+) → (\w+)\s+\[(\w+)\] ")
 SECRETS = {"OPENAI_API_KEY": "sk-test-secret", "ANTHROPIC_API_KEY": "sk-ant-test-secret-42",
            "HF_TOKEN": "hf_testsecrettoken"}

@@ -267,6 +267,7 @@ class Master:
         state.reflections.append(ReflectionEvent(
             t=t, kind="retrieval", flagged=alert.cleared, action=proposal.action,
             features=features, experience_id=alert.experience_id, similarity=alert.similarity,
+            cause=alert.cause,
             detail=f"top-1 {alert.experience_id} at {alert.similarity:.2f}: {alert.advice}"))
         return alert if alert.cleared else None
 

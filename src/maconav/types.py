@@ -285,6 +285,7 @@ class ReflectionEvent(Model):
     features: str | None = Field(default=None, description="F_t, the situation checked")
     experience_id: str | None = Field(default=None, description="top-1 retrieved experience")
     similarity: float | None = None
+    cause: str | None = Field(default=None, description="the retrieved experience's cause")
 
 
 class RiskAlert(Model):

@@ -83,6 +83,12 @@ def oracle_success(report: JudgeReport, radius: float = 1.0) -> bool:
     return done == len(groups)
 
 
+def collisions(report: JudgeReport) -> int:
+    """MoveForward actions after which the robot stood where it stood before."""
+    return sum(a == "MoveForward" and report.positions[i] == report.positions[i + 1]
+               for i, a in enumerate(report.actions))
+
+
 def spl_term(report: JudgeReport) -> float | None:
     """SPL term = S · L*/max(L, L*), L = NL, L* = oracle actions; None without L*."""
     if report.oracle_actions is None:
@@ -105,12 +111,14 @@ class ReflectionCounts(Model):
     triggered_subtasks_completed: int = Field(default=0, ge=0)
     retrievals: int = Field(default=0, ge=0)
     relevant_retrievals: int = Field(default=0, ge=0)
+    cleared_retrievals: int = Field(default=0, ge=0, description="Sim > τ_risk")
 
     @model_validator(mode="after")
     def _parts_within_wholes(self) -> ReflectionCounts:
         for part, whole in [("real_flags", "flagged_steps"),
                             ("triggered_subtasks_completed", "triggered_subtasks"),
-                            ("relevant_retrievals", "retrievals")]:
+                            ("relevant_retrievals", "retrievals"),
+                            ("cleared_retrievals", "retrievals")]:
             if getattr(self, part) > getattr(self, whole):
                 raise ValueError(f"{part} exceeds {whole}")
         return self
@@ -126,6 +134,7 @@ class EpisodeMetrics(Model):
     spl: float | None = Field(ge=0, le=1)
     key_points: int = Field(ge=0)
     key_points_reached: int = Field(ge=0)
+    collisions: int = Field(default=0, ge=0, description="MoveForward actions that did not move")
     reflection: ReflectionCounts | None = Field(
         default=None, description="None when the run did not measure reflection")
     llm_calls: int = Field(default=0, ge=0)
@@ -154,6 +163,8 @@ class SuiteMetrics(Model):
     RA: float | None
     RSR: float | None
     MRA: float | None
+    hit_rate: float | None
+    collisions: float | None
     llm_calls_per_step: float | None
     wall_s: float | None
 
@@ -174,6 +185,7 @@ def episode_metrics(
         spl=spl_term(report),
         key_points=len(report.key_points),
         key_points_reached=report.key_points_reached,
+        collisions=collisions(report),
         reflection=reflection,
         llm_calls=llm_calls,
         wall_s=wall_s,
@@ -224,6 +236,8 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         RSR=_ratio([r.triggered_subtasks_completed for r in refl],
                    [r.triggered_subtasks for r in refl]),
         MRA=_ratio([r.relevant_retrievals for r in refl], [r.retrievals for r in refl]),
+        hit_rate=_mean([float(r.cleared_retrievals > 0) for r in refl]) if measured else None,
+        collisions=_mean([e.collisions for e in es]),
         llm_calls_per_step=_ratio([e.llm_calls for e in es], steps),
         wall_s=sum(e.wall_s for e in es) if es else None,
     )

@@ -27,6 +27,7 @@ from pydantic import Field
 from maconav.config import RunConfig
 from maconav.eval.ablations import get_ablation
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
+from maconav.eval.reflection import reflection_counts
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import Model, TraceEvent
@@ -106,9 +107,10 @@ def run_episode(
             if on_event is not None:
                 on_event(event)
         report = judge.report()
+        reflection = reflection_counts(record, judge)
     total = time.perf_counter() - started
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
-                              llm_calls=record.usage.calls)
+                              llm_calls=record.usage.calls, reflection=reflection)
     if metrics.success and metrics.NL < judge.oracle_actions:
         raise OracleViolation(f"seed {seed}: success in {metrics.NL} < L* = "
                               f"{judge.oracle_actions} actions")
@@ -246,8 +248,8 @@ def run_suite(
 
 def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
     """The one-line JSON object of ``maconav eval --json``."""
-    keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA",
-            "llm_calls_per_step", "wall_s"]
+    keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
+            "collisions", "llm_calls_per_step", "wall_s"]
     data = {"suite": config.suite, "episodes": metrics.episodes,
             "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()

@@ -139,6 +139,8 @@ class MiniGridJudge:
         self.start_pos = tuple(int(v) for v in env.agent_pos)
         self.start_dir = int(env.agent_dir)
         self.positions = [self._metres(env.agent_pos)]
+        #: grid cell and MiniGrid heading before action t+1 (index t), and after the last
+        self.states: list[tuple[int, int, int]] = [(*self.start_pos, self.start_dir)]
         self.actions: list[str] = []
         self.stopped = False
         self.verifier_completed_at: int | None = None
@@ -159,6 +161,8 @@ class MiniGridJudge:
     def after_action(self, action: Action) -> None:
         self.actions.append(action.value)
         self.positions.append(self._metres(self.env.agent_pos))
+        self.states.append((int(self.env.agent_pos[0]), int(self.env.agent_pos[1]),
+                            int(self.env.agent_dir)))
         if action is Action.STOP:
             self.stopped = True
 

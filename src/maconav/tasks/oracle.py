@@ -50,52 +50,83 @@ def _cells(judge: MiniGridJudge) -> tuple[set[tuple[int, int]], set[tuple[int, i
 
 def shortest_plan(judge: MiniGridJudge) -> list[Action]:
     """The actions of one shortest successful episode from the judge's start state."""
-    passable, closed = _cells(judge)
-    size = judge.cell_size
-    groups = sorted({k.group for k in judge.key_points})
-    members = [[i for i, k in enumerate(judge.key_points) if k.group == g] for g in groups]
-    cells = [{(round(x / size), round(y / size)) for x, y in k.cells} for k in judge.key_points]
+    return Oracle(judge).plan((judge.start_pos[0], judge.start_pos[1], judge.start_dir), 0)
 
-    def advance(gi: int, mask: int, front: tuple[int, int]) -> tuple[int, int]:
-        while gi < len(groups):
-            for bit, kp in enumerate(members[gi]):
-                if front in cells[kp]:
+
+class Oracle:
+    """Breadth-first search over (cell, heading, verifier progress) on the full grid."""
+
+    def __init__(self, judge: MiniGridJudge) -> None:
+        self.passable, self.closed = _cells(judge)
+        size = judge.cell_size
+        self.groups = sorted({k.group for k in judge.key_points})
+        self.members = [[i for i, k in enumerate(judge.key_points) if k.group == g]
+                        for g in self.groups]
+        self.cells = [{(round(x / size), round(y / size)) for x, y in k.cells}
+                      for k in judge.key_points]
+        self.reached_at = judge.progress.reached_at
+
+    def progress_at(self, t: int) -> tuple[int, int]:
+        """(group index, mask of reached key points in it) after ``t`` actions."""
+        gi = 0
+        while gi < len(self.groups):
+            mask = sum(1 << bit for bit, kp in enumerate(self.members[gi])
+                       if self.reached_at[kp] is not None and self.reached_at[kp] <= t)
+            if mask != (1 << len(self.members[gi])) - 1:
+                return gi, mask
+            gi += 1
+        return gi, 0
+
+    def advance(self, gi: int, mask: int, front: tuple[int, int]) -> tuple[int, int]:
+        while gi < len(self.groups):
+            for bit, kp in enumerate(self.members[gi]):
+                if front in self.cells[kp]:
                     mask |= 1 << bit
-            if mask != (1 << len(members[gi])) - 1:
+            if mask != (1 << len(self.members[gi])) - 1:
                 break
             gi, mask = gi + 1, 0
         return gi, mask
 
-    start = (judge.start_pos[0], judge.start_pos[1], judge.start_dir, 0, 0)
-    parent: dict[tuple[int, ...], tuple[tuple[int, ...], Action] | None] = {start: None}
-    queue = deque([start])
-    while queue:
-        state = queue.popleft()
+    def step(self, state: tuple[int, ...], action: Action) -> tuple[int, ...]:
+        """The robot's action model and the verifier's progress rule, on the full grid."""
         x, y, d, gi, mask = state
-        if gi == len(groups):
-            actions = [Action.STOP]
-            while parent[state] is not None:
-                state, action = parent[state]  # type: ignore[misc]
-                actions.append(action)
-            return actions[::-1]
-        for action in _MOVES:
-            nx, ny, nd = x, y, d
-            progress = (gi, mask)
-            if action is Action.TURN_LEFT:
-                nd = (d - 1) % 4
-            elif action is Action.TURN_RIGHT:
-                nd = (d + 1) % 4
-            else:
-                ahead = (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1])
-                if ahead in closed:
-                    # the door is toggled open first and the verifier looks at it; this
-                    # only changes anything at the start, which was never verified
-                    progress = advance(gi, mask, ahead)
-                if ahead in passable:
-                    nx, ny = ahead
-            front = (nx + _DIR_VEC[nd][0], ny + _DIR_VEC[nd][1])
-            nxt = (nx, ny, nd, *advance(*progress, front))
-            if nxt not in parent:
-                parent[nxt] = (state, action)
-                queue.append(nxt)
-    raise OracleError("no action sequence completes the mission from the start")
+        nx, ny, nd = x, y, d
+        progress = (gi, mask)
+        if action is Action.TURN_LEFT:
+            nd = (d - 1) % 4
+        elif action is Action.TURN_RIGHT:
+            nd = (d + 1) % 4
+        elif action is Action.MOVE_FORWARD:
+            ahead = (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1])
+            if ahead in self.closed:
+                # the door is toggled open first and the verifier looks at it; this
+                # only changes anything at the start, which was never verified
+                progress = self.advance(gi, mask, ahead)
+            if ahead in self.passable:
+                nx, ny = ahead
+        front = (nx + _DIR_VEC[nd][0], ny + _DIR_VEC[nd][1])
+        return (nx, ny, nd, *self.advance(*progress, front))
+
+    def plan(self, pose: tuple[int, int, int], t: int) -> list[Action]:
+        """A shortest action list (Stop included) that completes the mission from a grid
+        pose (x, y, MiniGrid heading) with the progress reached after ``t`` actions."""
+        start = (*pose, *self.progress_at(t))
+        parent: dict[tuple[int, ...], tuple[tuple[int, ...], Action] | None] = {start: None}
+        queue = deque([start])
+        while queue:
+            state = queue.popleft()
+            if state[3] == len(self.groups):
+                actions = [Action.STOP]
+                while parent[state] is not None:
+                    state, action = parent[state]  # type: ignore[misc]
+                    actions.append(action)
+                return actions[::-1]
+            for action in _MOVES:
+                nxt = self.step(state, action)
+                if nxt not in parent:
+                    parent[nxt] = (state, action)
+                    queue.append(nxt)
+        raise OracleError("no action sequence completes the mission from this state")
+
+    def distance_to_go(self, pose: tuple[int, int, int], t: int) -> int:
+        return len(self.plan(pose, t))
