@@ -2,6 +2,7 @@
 
     maconav run [--suite S] [--seed N] [--out DIR]       one episode, readable trace
     maconav eval --suite S --episodes N [--json] …      a suite, metrics table
+    maconav transfer --suite S --warmup 50 --test 20 …  experience transfer, warm vs cold
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
 """
@@ -9,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,8 +24,11 @@ from maconav.eval.runner import (
     compare_runs,
     default_run_dir,
     metrics_json,
+    metrics_record,
     run_suite,
 )
+from maconav.eval.transfer import transfer
+from maconav.experience import BankError
 from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
 from maconav.types import TraceEvent
@@ -63,6 +68,15 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_non_negative, required=True)
     ev.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
     ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
+
+    tr = sub.add_parser("transfer", parents=[common],
+                        help="warm-up episodes fill a bank; test episodes warm vs cold")
+    tr.add_argument("--suite", required=True)
+    tr.add_argument("--warmup", type=_non_negative, default=50)
+    tr.add_argument("--test", type=_non_negative, default=20)
+    tr.add_argument("--seed-offset", type=_non_negative, help="seed of warm-up episode 0")
+    tr.add_argument("--bank", type=Path, help="persist the experience bank in this directory")
+    tr.add_argument("--json", action="store_true", help='last stdout line: {"warm", "cold"}')
 
     sub.add_parser("suites", help="list the registered suites")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
@@ -129,6 +143,33 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_transfer(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    config = _config(args, suite=args.suite, seed_offset=args.seed_offset)
+    with tqdm(total=args.warmup + 2 * args.test, file=sys.stderr, desc="transfer",
+              unit="ep", delay=0.5) as bar:
+        def progress(phase: str, result: Any) -> None:
+            bar.update(1)
+            bar.set_postfix(phase=phase)
+        result = transfer(config, args.warmup, args.test, bank_dir=args.bank, out=args.out,
+                          progress=progress)
+    print(format_table({f"{config.suite} warm ({result['bank_size']} experiences)":
+                        result["warm"], f"{config.suite} cold (empty bank)": result["cold"]}))
+    for name in ("warm", "cold"):
+        m = result[name]
+        print(f"{name}: MRA {_pct(m.MRA)}  hit rate {_pct(m.hit_rate)}  "
+              f"collisions/episode {m.collisions:.2f}  EDR {_pct(m.EDR)}  RA {_pct(m.RA)}")
+    if args.json:
+        print(json.dumps({name: metrics_record(config, result[name])
+                          for name in ("warm", "cold")}))
+    return 0
+
+
+def _pct(value: float | None) -> str:
+    return "—" if value is None else f"{100 * value:.1f}%"
+
+
 def _cmd_suites(args: argparse.Namespace) -> int:
     for name in list_suites():
         print(f"{name:16} {get_suite(name).description}")
@@ -144,8 +185,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 1 if diffs else 0
 
 
-_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "suites": _cmd_suites,
-             "compare": _cmd_compare}
+_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "transfer": _cmd_transfer,
+             "suites": _cmd_suites, "compare": _cmd_compare}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -153,7 +194,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
-            RunError) as exc:
+            RunError, BankError) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

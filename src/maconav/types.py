@@ -263,6 +263,8 @@ class ActionProposal(Model):
     target_vertex: int | None = Field(default=None, description="map vertex aimed at")
     expected: OutcomeStatus
     reason: str
+    risk_accepted: bool = Field(
+        default=False, description="the plan crosses a suspect edge: no other route exists")
 
 
 class ActionOutcome(Model):

@@ -157,6 +157,7 @@ class MapExecutor:
         proposal = self._plan_once(subtask, pose, forbidden, avoid=self._suspect)
         if proposal.action is Action.STOP and self._suspect:
             proposal = self._plan_once(subtask, pose, forbidden, avoid=set())
+            proposal = proposal.model_copy(update={"risk_accepted": True})
         if proposal.action is not Action.STOP:
             self._looks = 0
         elif self._looks < self.patience:

@@ -54,30 +54,34 @@ OSCILLATION = "oscillation"
 
 def situation(proposal: ActionProposal, description: SceneDescription,
               step: float = 1.0) -> str | None:
-    """F_t for a proposed MoveForward: what lies in the cell ahead, as text.
+    """F_t for a proposed MoveForward: the cell ahead, in a few words.
 
-    Turns cannot collide, so they have no risk features (None).
+    For example "glare ahead, doorway" or "floor ahead". The text is kept short
+    so that one cue word moves the embedding. Turns cannot collide, so they have
+    no risk features (None).
     """
     if proposal.action is not Action.MOVE_FORWARD:
         return None
     pose = description.pose
-    ahead = (round(pose.x + step * math.cos(pose.theta), 6),
-             round(pose.y + step * math.sin(pose.theta), 6))
+
+    def point(angle: float, dist: float, base: tuple[float, float] = (pose.x, pose.y)):
+        return (round(base[0] + dist * math.cos(angle), 6) + 0.0,
+                round(base[1] + dist * math.sin(angle), 6) + 0.0)
+
+    ahead = point(pose.theta, step)
     obstacles = {(round(x, 6), round(y, 6)) for x, y in description.obstacles}
-    side = [(round(ahead[0] + step * math.cos(pose.theta + s), 6),
-             round(ahead[1] + step * math.sin(pose.theta + s), 6)) for s in (math.pi / 2,
-                                                                             -math.pi / 2)]
-    cues = sorted({c.kind for c in description.cues
-                   if math.dist((c.x, c.y), ahead) < step / 2})
-    free = {(round(x, 6), round(y, 6)) for x, y in description.free_space}
-    what = "floor" if ahead in free else "closed door" if ahead in {
-        (round(x, 6), round(y, 6)) for x, y in description.passable} else "unknown"
-    words = [f"move forward onto {what} ahead"]
+    sides = [point(pose.theta + s, step, ahead) for s in (math.pi / 2, -math.pi / 2)]
+    cues = sorted({c.kind for c in description.cues if math.dist((c.x, c.y), ahead) < step / 2})
     if cues:
-        words.append("with " + " and ".join(cues) + " on the floor")
-    if all(s in obstacles for s in side):
-        words.append("in a narrow gap between walls")
-    return " ".join(words)
+        what = " and ".join(cues)
+    elif ahead in {(round(x, 6), round(y, 6)) for x, y in description.free_space}:
+        what = "floor"
+    elif ahead in {(round(x, 6), round(y, 6)) for x, y in description.passable}:
+        what = "closed door"
+    else:
+        what = "unknown"
+    doorway = ", doorway" if all(s in obstacles for s in sides) else ""
+    return f"{what} ahead{doorway}"
 
 
 class RuleBasedLocalReflector:
@@ -95,7 +99,8 @@ class RuleBasedLocalReflector:
                 and not description.traversable.get(Direction.FRONT, True)):
             return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
                                    detail="MoveForward into a direction reported as blocked")
-        if risk is not None and proposal.action is Action.MOVE_FORWARD:
+        if risk is not None and proposal.action is Action.MOVE_FORWARD \
+                and not proposal.risk_accepted:
             return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
                                    detail=f"risk {risk.similarity:.2f} ({risk.experience_id}): "
                                           f"{risk.advice}", experience_id=risk.experience_id,
@@ -142,7 +147,7 @@ class RuleBasedGlobalReflector:
             cut = None
             if t + 1 < len(history) and history[t + 1].subtask != step.subtask:
                 cut = "subtask"
-            elif t - last_new >= self.stagnation:
+            elif t - max(last_new, start) >= self.stagnation:
                 cut, last_new = "stagnation", t
             elif self._oscillating(history[start:t + 1]):
                 cut = "oscillation"
@@ -183,29 +188,29 @@ class RuleBasedGlobalReflector:
         features = situation(ActionProposal(action=Action.MOVE_FORWARD,
                                             expected=OutcomeStatus.MOVED, reason=""),
                              step.observation)
-        # Only distinctive situations make experiences: "floor ahead" alone would match
-        # every forward move and veto them all.
-        if features is None or not (" with " in features or "narrow gap" in features):
+        # Only a visual cue makes a collision worth remembering: "floor ahead" alone would
+        # match every forward move and veto them all.
+        if features is None or features.split(" ahead")[0] in ("floor", "closed door"):
             return None
-        if "floor ahead" in features:
-            cause = f"{TRANSPARENT}: the floor ahead looked walkable but blocked the robot"
-            fix = "treat the cell as blocked and route through another doorway"
-        else:
+        if features.startswith("unknown"):
             cause = f"{UNSEEN}: the cell ahead was not known to be free"
             fix = "turn to look before moving into unknown space"
+        else:
+            cause = f"{TRANSPARENT}: the {features.split(' ahead')[0]} ahead looked walkable " \
+                    "but blocked the robot"
+            fix = "treat the cell as blocked and route through another doorway"
         return _experience(features, "MoveForward", cause, fix, history, t, instruction)
 
     def _stuck(self, history: Sequence[StepRecord], segment: Segment,
                instruction: str) -> Experience:
         step = history[segment.end - 1]
         cause = DEAD_END if segment.cut == "stagnation" else OSCILLATION
-        features = f"exploring with {len(step.observation.obstacles)} obstacles in view; " \
-                   f"{step.observation.summary}"
+        blocked = sum(not ok for ok in step.observation.traversable.values())
+        features = f"exploring, {blocked} of 4 sides blocked"
         fix = ("leave the area and explore the nearest doorway" if cause == DEAD_END
                else "commit to one frontier instead of alternating")
-        return _experience(features, step.action.value, f"{cause}: no progress for "
-                           f"{segment.end - segment.start} steps", fix, history,
-                           segment.end - 1, instruction)
+        return _experience(features, step.action.value, f"{cause}: no new ground covered",
+                           fix, history, segment.end - 1, instruction)
 
 
 def _experience(features: str, a_err: str, cause: str, a_corr: str,

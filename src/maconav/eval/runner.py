@@ -6,6 +6,7 @@ backends: never secrets), ``episodes.jsonl`` (one flushed line per episode),
 Re-running into the same directory with the same config skips finished episodes.
 
 >>> from maconav.config import RunConfig
+from maconav.experience import ExperienceBank
 >>> result = run_episode(RunConfig(suite="chain-3"), index=0)
 >>> result.metrics.success, result.metrics.NL >= result.oracle_actions
 (True, True)
@@ -28,6 +29,7 @@ from maconav.config import RunConfig
 from maconav.eval.ablations import get_ablation
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
+from maconav.experience import ExperienceBank
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import Model, TraceEvent
@@ -87,11 +89,18 @@ def run_episode(
     config: RunConfig,
     index: int,
     on_event: Callable[[TraceEvent], None] | None = None,
+    bank: ExperienceBank | None = None,
+    writable: bool = True,
 ) -> EpisodeResult:
-    """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it."""
+    """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it.
+
+    ``bank`` carries experience across episodes (a fresh empty bank otherwise);
+    ``writable=False`` keeps this episode's post-mortem out of it.
+    """
     suite = get_suite(config.suite)
     seed = config.seed_offset + index
-    master = get_ablation(config.ablation).build(config, suite.cell_size)
+    master = get_ablation(config.ablation).build(config, suite.cell_size, bank=bank,
+                                                 writable=writable)
     started = time.perf_counter()
     with suite.make_robot(seed) as robot:
         robot.reset()
@@ -246,15 +255,20 @@ def run_suite(
     return metrics, results
 
 
-def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
-    """The one-line JSON object of ``maconav eval --json``."""
+def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object]:
+    """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "wall_s"]
-    data = {"suite": config.suite, "episodes": metrics.episodes,
-            "seed_offset": config.seed_offset}
+    data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
+                               "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()
     data.update({k: dumped[k] for k in keys})
-    return json.dumps(data)
+    return data
+
+
+def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
+    """The one-line JSON object of ``maconav eval --json``."""
+    return json.dumps(metrics_record(config, metrics))
 
 
 def compare_runs(a: Path, b: Path) -> list[str]:
