@@ -185,6 +185,7 @@ class FakeExecutor:
         self.choose_last = choose_last
         self.alternatives: list[ActionProposal] = []
         self.outcomes: list[tuple[ActionProposal, ActionOutcome]] = []
+        self.risky: list[tuple[float, float]] = []
         self.updates = 0
 
     def reset(self, pose: Pose) -> None:
@@ -213,6 +214,9 @@ class FakeExecutor:
                     history: Sequence[StepRecord], vetoed: ActionProposal) -> ActionProposal:
         self.alternatives.append(vetoed)
         return self._proposal(self.alt, f"instead of {vetoed.action.value}")
+
+    def note_risk(self, x: float, y: float) -> None:
+        self.risky.append((x, y))
 
     def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
         self.outcomes.append((proposal, outcome))

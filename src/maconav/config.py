@@ -38,6 +38,8 @@ class ExecutorConfig(Model):
     gain_cap: int = Field(default=30, ge=0)
     gain_weight: float = Field(default=0.5, ge=0)
     commitment: float = Field(default=4.0, ge=0)
+    patience: int = Field(default=4, ge=0)
+    risk_penalty: int = Field(default=8, ge=0)
 
 
 class RunConfig(Model):

@@ -29,7 +29,7 @@ from maconav.agents.protocols import (
     Observer,
     Planner,
 )
-from maconav.agents.reflection import situation
+from maconav.agents.reflection import cell_features, situation
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
@@ -105,6 +105,7 @@ class EpisodeState:
     proposal: ActionProposal | None = None
     outcome: ActionOutcome | None = None
     reflections: list[ReflectionEvent] = field(default_factory=list)
+    assessed: set[tuple[int, int]] = field(default_factory=set)
     actions: int = 0
     trace: list[TraceEvent] = field(default_factory=list)
     reason: str = ""
@@ -223,9 +224,11 @@ class Master:
         subtask, description, t = state.focus, state.description, state.actions
         history = self.memory.history
         self.executor.update_map(description.pose, description, t)
-        proposal = self.executor.decide(subtask, description, history)
         state.reflections = []
         local = self.local if self.config.local_reflection else None
+        if local is not None:
+            self._assess_cues(state, description, t)
+        proposal = self.executor.decide(subtask, description, history)
         if local is not None:
             risk = self._risk(state, proposal, description, t)
             check = local.pre_check(proposal, description, subtask, risk, t)
@@ -255,21 +258,41 @@ class Master:
             return Transition(Phase.REFLECTION, "executor", summary)
         return Transition(Phase.EVALUATION, "executor", summary)
 
+    def _assess_cues(self, state: EpisodeState, description: SceneDescription, t: int) -> None:
+        """Proactive risk: each newly seen floor cue is matched against stored failures;
+        a match makes the executor plan around that cell (at a cost, not a ban)."""
+        step = self.executor.map.step
+        for cue in description.cues:
+            cell = (round(cue.x / step), round(cue.y / step))
+            if cell in state.assessed:
+                continue
+            state.assessed.add(cell)
+            features = cell_features((cue.x, cue.y), description, step)
+            if self._retrieve(state, features, t, None, (cue.x, cue.y)) is not None:
+                self.executor.note_risk(cue.x, cue.y)
+
     def _risk(self, state: EpisodeState, proposal: ActionProposal,
               description: SceneDescription, t: int) -> RiskAlert | None:
-        """Match the proposal's situation F_t against stored failures; log the retrieval."""
+        """Match the proposal's situation F_t against stored failures."""
+        if proposal.risk_accepted:
+            return None
         features = situation(proposal, description, self.executor.map.step)
         if features is None:
             return None
+        return self._retrieve(state, features, t, proposal.action, None)
+
+    def _retrieve(self, state: EpisodeState, features: str, t: int, action: Action | None,
+                  at: tuple[float, float] | None) -> RiskAlert | None:
+        """A risk query; a retrieval that clears τ_risk is logged and returned."""
         alert = self.memory.risk(features)
-        if alert is None:
+        if alert is None or not alert.cleared:
             return None
         state.reflections.append(ReflectionEvent(
-            t=t, kind="retrieval", flagged=alert.cleared, action=proposal.action,
-            features=features, experience_id=alert.experience_id, similarity=alert.similarity,
-            cause=alert.cause,
-            detail=f"top-1 {alert.experience_id} at {alert.similarity:.2f}: {alert.advice}"))
-        return alert if alert.cleared else None
+            t=t, kind="retrieval", flagged=True, action=action, features=features, at=at,
+            experience_id=alert.experience_id, similarity=alert.similarity, cause=alert.cause,
+            detail=f"{features!r} ~ {alert.experience_id} ({alert.similarity:.2f}): "
+                   f"{alert.advice}"))
+        return alert
 
     def _reflection(self, robot: Robot, state: EpisodeState) -> Transition:
         """Local reflection found a mismatch: mark the map, then re-decide."""

@@ -288,6 +288,7 @@ class ReflectionEvent(Model):
     experience_id: str | None = Field(default=None, description="top-1 retrieved experience")
     similarity: float | None = None
     cause: str | None = Field(default=None, description="the retrieved experience's cause")
+    at: tuple[float, float] | None = Field(default=None, description="the cell checked")
 
 
 class RiskAlert(Model):

@@ -14,6 +14,7 @@ vertex next to the target, facing it; otherwise for the cheapest frontier.
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -47,18 +48,21 @@ class MapExecutor:
         gain_weight: float = 0.5,
         commitment: float = 4.0,
         patience: int = 4,
+        risk_penalty: int = 8,
     ) -> None:
         """``gain_*`` weigh a frontier by the unknown region behind it (in actions per cell,
         capped); ``commitment`` is the bonus, in actions, for keeping the last frontier;
-        ``patience`` is how many times the robot turns to look again before it gives up."""
+        ``patience`` is how many times the robot turns to look again before it gives up;
+        ``risk_penalty`` is the extra cost, in actions, of an edge memory marked risky."""
         self.step = step
         self.gain_cap = gain_cap
         self.gain_weight = gain_weight
         self.commitment = commitment
         self.patience = patience
+        self.risk_penalty = risk_penalty
         self._looks = 0
         self._explore_goal: int | None = None
-        self._suspect: set[tuple[int, int]] = set()
+        self._risky: dict[tuple[int, int], int] = {}
         self._evidence: dict[tuple[int, str, str | None], int] = {}
         self.map = GeoTopoMap(step)
 
@@ -66,7 +70,7 @@ class MapExecutor:
         self.map = GeoTopoMap(self.step)
         self.map.add_pose(pose)
         self._explore_goal = None
-        self._suspect = set()
+        self._risky = {}
         self._evidence = {}
         self._looks = 0
 
@@ -143,21 +147,26 @@ class MapExecutor:
         history: Sequence[StepRecord],
         vetoed: ActionProposal,
     ) -> ActionProposal:
-        """Micro-planning: a vetoed MoveForward makes its edge suspect (avoided while any
-        other route exists); then plan again without the vetoed action."""
+        """Micro-planning: a vetoed MoveForward makes its edge risky (``risk_penalty`` extra
+        actions in planning); then plan again without the vetoed action."""
         if vetoed.action is Action.MOVE_FORWARD:
             here, heading = self._state(description.pose)
             ahead = self._ahead(here, heading)
             if ahead is not None:
-                self._suspect.add((min(here, ahead), max(here, ahead)))
+                self._risky[(min(here, ahead), max(here, ahead))] = self.risk_penalty
         return self._plan(subtask, description.pose, forbidden=vetoed.action)
 
+    def note_risk(self, x: float, y: float) -> None:
+        """Memory says the cell at (x, y) resembles a past failure: every edge into it
+        costs ``risk_penalty`` extra actions in planning."""
+        v = self.map.vertex_at(x, y)
+        i, j = self.map.lattice(v)
+        for di, dj in _HEADING_VEC:
+            u = self.map.vertex_at((i + di) * self.step, (j + dj) * self.step)
+            self._risky[(min(u, v), max(u, v))] = self.risk_penalty
+
     def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
-        """Plan around suspect edges; through them only when nothing else is reachable."""
-        proposal = self._plan_once(subtask, pose, forbidden, avoid=self._suspect)
-        if proposal.action is Action.STOP and self._suspect:
-            proposal = self._plan_once(subtask, pose, forbidden, avoid=set())
-            proposal = proposal.model_copy(update={"risk_accepted": True})
+        proposal = self._plan_once(subtask, pose, forbidden)
         if proposal.action is not Action.STOP:
             self._looks = 0
         elif self._looks < self.patience:
@@ -169,10 +178,10 @@ class MapExecutor:
                                          f"({self._looks}/{self.patience})")
         return proposal
 
-    def _plan_once(self, subtask: Subtask, pose: Pose, forbidden: Action | None,
-                   avoid: set[tuple[int, int]]) -> ActionProposal:
+    def _plan_once(self, subtask: Subtask, pose: Pose, forbidden: Action | None
+                   ) -> ActionProposal:
         start = self._state(pose)
-        dist, parent = self._search(start, forbidden, avoid)
+        dist, parent = self._search(start, forbidden)
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
         if start in goals:
@@ -208,8 +217,15 @@ class MapExecutor:
         while state != start:
             state, action = parent[state]
         expected = OutcomeStatus.MOVED if action is Action.MOVE_FORWARD else OutcomeStatus.TURNED
+        accepted = False
+        if action is Action.MOVE_FORWARD:
+            ahead = self._ahead(*start)
+            accepted = ahead is not None and (min(start[0], ahead), max(start[0], ahead)) \
+                in self._risky
         return ActionProposal(action=action, target_vertex=goal[0], expected=expected,
-                              reason=f"{why} (vertex v{goal[0]})")
+                              reason=f"{why} (vertex v{goal[0]})" + (
+                                  "; through a risky cell, no cheaper way" if accepted else ""),
+                              risk_accepted=accepted)
 
     def _frontier_gains(self, frontiers: Iterable[int]) -> dict[int, int]:
         """For each frontier vertex, the size (capped) of the unknown region it opens onto.
@@ -261,35 +277,50 @@ class MapExecutor:
         di, dj = _HEADING_VEC[heading]
         return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
 
-    def _moves(self, state: State, avoid: set[tuple[int, int]]) -> Iterable[tuple[State, Action]]:
+    def _moves(self, state: State) -> Iterable[tuple[State, Action, int]]:
         v, h = state
-        yield (v, (h + 1) % 4), Action.TURN_LEFT
-        yield (v, (h - 1) % 4), Action.TURN_RIGHT
+        yield (v, (h + 1) % 4), Action.TURN_LEFT, 1
+        yield (v, (h - 1) % 4), Action.TURN_RIGHT, 1
         i, j = self.map.lattice(v)
         di, dj = _HEADING_VEC[h]
         for u in self.map.neighbors(v):
-            if self.map.lattice(u) == (i + di, j + dj) and (min(u, v), max(u, v)) not in avoid:
-                yield (u, h), Action.MOVE_FORWARD
+            if self.map.lattice(u) == (i + di, j + dj):
+                yield (u, h), Action.MOVE_FORWARD, 1 + self._risky.get((min(u, v), max(u, v)),
+                                                                        0)
 
     def _search(
-        self, start: State, forbidden: Action | None = None,
-        avoid: set[tuple[int, int]] | None = None,
+        self, start: State, forbidden: Action | None = None
     ) -> tuple[dict[State, int], dict[State, tuple[State, Action]]]:
-        """BFS over (vertex, heading); ``forbidden`` is excluded as the first action and
-        the ``avoid`` edges are not driven."""
+        """Cheapest action sequences over (vertex, heading): a BFS, or Dijkstra once risky
+        edges carry penalties. ``forbidden`` is excluded as the first action."""
         dist = {start: 0}
         parent: dict[State, tuple[State, Action]] = {}
-        queue = deque([start])
-        avoid = avoid or set()
-        while queue:
-            state = queue.popleft()
-            for nxt, action in self._moves(state, avoid):
+        if not self._risky:
+            queue = deque([start])
+            while queue:
+                state = queue.popleft()
+                for nxt, action, _ in self._moves(state):
+                    if nxt not in dist and not (state == start and action is forbidden):
+                        dist[nxt] = dist[state] + 1
+                        parent[nxt] = (state, action)
+                        queue.append(nxt)
+            return dist, parent
+        heap = [(0, 0, start)]
+        order = 0
+        done: set[State] = set()
+        while heap:
+            cost, _, state = heapq.heappop(heap)
+            if state in done:
+                continue
+            done.add(state)
+            for nxt, action, step_cost in self._moves(state):
                 if state == start and action is forbidden:
                     continue
-                if nxt not in dist:
-                    dist[nxt] = dist[state] + 1
+                if cost + step_cost < dist.get(nxt, math.inf):
+                    dist[nxt] = cost + step_cost
                     parent[nxt] = (state, action)
-                    queue.append(nxt)
+                    order += 1
+                    heapq.heappush(heap, (cost + step_cost, order, nxt))
         return dist, parent
 
     def _goal_states(self, subtask: Subtask) -> set[State]:

@@ -88,6 +88,10 @@ class Executor(Protocol):
         """Micro-planning after a veto: a different action for the same situation."""
         ...
 
+    def note_risk(self, x: float, y: float) -> None:
+        """Memory flagged the cell at (x, y) as resembling a past failure."""
+        ...
+
     def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
         """Local reflection found the outcome differs from the expectation: mark the map
         (e.g. a blocked edge) and say what was marked."""

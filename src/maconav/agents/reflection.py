@@ -54,34 +54,42 @@ OSCILLATION = "oscillation"
 
 def situation(proposal: ActionProposal, description: SceneDescription,
               step: float = 1.0) -> str | None:
-    """F_t for a proposed MoveForward: the cell ahead, in a few words.
+    """F_t for a proposed MoveForward: the features of the cell ahead (``cell_features``).
 
-    For example "glare ahead, doorway" or "floor ahead". The text is kept short
-    so that one cue word moves the embedding. Turns cannot collide, so they have
-    no risk features (None).
+    Turns cannot collide, so they have no risk features (None).
     """
     if proposal.action is not Action.MOVE_FORWARD:
         return None
     pose = description.pose
+    ahead = (pose.x + step * math.cos(pose.theta), pose.y + step * math.sin(pose.theta))
+    return cell_features(ahead, description, step)
 
-    def point(angle: float, dist: float, base: tuple[float, float] = (pose.x, pose.y)):
-        return (round(base[0] + dist * math.cos(angle), 6) + 0.0,
-                round(base[1] + dist * math.sin(angle), 6) + 0.0)
 
-    ahead = point(pose.theta, step)
-    obstacles = {(round(x, 6), round(y, 6)) for x, y in description.obstacles}
-    sides = [point(pose.theta + s, step, ahead) for s in (math.pi / 2, -math.pi / 2)]
-    cues = sorted({c.kind for c in description.cues if math.dist((c.x, c.y), ahead) < step / 2})
+def cell_features(cell: tuple[float, float], description: SceneDescription,
+                  step: float = 1.0) -> str:
+    """A cell in a few words, e.g. "glare ahead, doorway" or "floor ahead".
+
+    The text is kept short so that one cue word moves the embedding. A doorway
+    is a cell with obstacles on both sides along one axis.
+    """
+    def key(x: float, y: float) -> tuple[float, float]:
+        return round(x, 6) + 0.0, round(y, 6) + 0.0
+
+    at = key(*cell)
+    obstacles = {key(x, y) for x, y in description.obstacles}
+    x, y = at
+    doorway = ({key(x + step, y), key(x - step, y)} <= obstacles
+               or {key(x, y + step), key(x, y - step)} <= obstacles)
+    cues = sorted({c.kind for c in description.cues if math.dist((c.x, c.y), at) < step / 2})
     if cues:
         what = " and ".join(cues)
-    elif ahead in {(round(x, 6), round(y, 6)) for x, y in description.free_space}:
+    elif at in {key(*p) for p in description.free_space}:
         what = "floor"
-    elif ahead in {(round(x, 6), round(y, 6)) for x, y in description.passable}:
+    elif at in {key(*p) for p in description.passable}:
         what = "closed door"
     else:
         what = "unknown"
-    doorway = ", doorway" if all(s in obstacles for s in sides) else ""
-    return f"{what} ahead{doorway}"
+    return f"{what} ahead" + (", doorway" if doorway else "")
 
 
 class RuleBasedLocalReflector:

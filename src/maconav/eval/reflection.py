@@ -9,10 +9,12 @@
 - A subtask is **triggered** when a flag fell while it was in focus. It is
   **completed after the trigger** when the judge saw its key point reached after
   the first flag.
-- A **retrieval** is a risk query that returned a top-1 experience. It is
-  **relevant** when that experience's cause names the hazard that is truly
-  there: a transparent obstacle when glass is ahead, a dead end when the robot
-  stands in one. It has **cleared** when Sim > τ_risk.
+- A **retrieval** is a risk query whose top-1 experience cleared τ_risk (the
+  memory agent returned it as a risk alert): one for a proposed MoveForward, or
+  one for a floor cue seen on the map (``at``). It is **relevant** when that
+  experience's cause names the hazard that is truly there: a transparent
+  obstacle when the cell checked is glass, a dead end when the robot stands in
+  one.
 
 These counts feed EDR, RA, RSR, MRA and the hit rate (``eval.metrics``).
 """
@@ -72,7 +74,9 @@ def reflection_counts(record: EpisodeRecord, judge: MiniGridJudge) -> Reflection
                 continue
             retrievals += 1
             cleared += event.flagged
-            hazard = _true_hazard(t, judge)
+            hazard = _true_hazard(t, judge) if event.at is None else (
+                TRANSPARENT if judge.grid_cell(*event.at) in getattr(judge.env, "glass_cells", ())
+                else None)
             relevant += hazard is not None and (event.cause or "").startswith(hazard)
     reached = judge.progress.reached_at
     completed = sum(1 for k, t in first_trigger.items()

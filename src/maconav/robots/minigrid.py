@@ -166,6 +166,14 @@ class MiniGridJudge:
         if action is Action.STOP:
             self.stopped = True
 
+    def grid_cell(self, x: float, y: float) -> tuple[int, int]:
+        """The grid cell of an odometry-frame point (the inverse of the robot's pose map)."""
+        phi = self.start_dir * math.pi / 2
+        x, y = x / self.cell_size, y / self.cell_size
+        dx = x * math.cos(phi) + y * math.sin(phi)
+        dy = -x * math.sin(phi) + y * math.cos(phi)
+        return self.start_pos[0] + round(dx), self.start_pos[1] - round(dy)
+
     def object_positions(self) -> list[tuple[str, str, tuple[float, float]]]:
         """(type, colour, position) of every object on the grid."""
         out = []

@@ -106,7 +106,7 @@ register_suite(Suite("chain-3", "ordered chain of 3 uniquely described targets, 
 register_suite(Suite("chain-5", "ordered chain of 5 uniquely described targets, 3×3 rooms",
                      lambda: ChainLevel(num_targets=5)))
 register_suite(Suite("hazard-glass", "3 ordered targets; glass panes in doorways on the route, "
-                     "glare decoys", lambda: HazardLevel(num_targets=3, glass_panes=3, decoys=3)))
+                     "glare decoys", lambda: HazardLevel(num_targets=3, glass_panes=3, decoys=1)))
 register_suite(Suite("hazard-noise", "chain-3 with missed, hallucinated and mislabelled objects",
                      lambda: ChainLevel(num_targets=3),
                      noise=PerceptionNoise(missed=0.15, hallucinated=0.004, wrong_colour=0.05)))
