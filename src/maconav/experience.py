@@ -70,6 +70,10 @@ log = logging.getLogger(__name__)
 # --------------------------------------------------------------------------- errors
 
 
+#: How many distinct query texts keep their embedding (oldest evicted first).
+_QUERY_CACHE = 1024
+
+
 class BankError(RuntimeError):
     """Base class of experience-bank errors."""
 
@@ -477,6 +481,7 @@ class ExperienceBank:
         self._frozen = False
         self._closed = False
         self._store: _Store | None = None
+        self._query_vectors: dict[str, np.ndarray] = {}
 
     @classmethod
     def open(cls, path: str | os.PathLike[str], encoder: Encoder | None = None,
@@ -559,7 +564,12 @@ class ExperienceBank:
         """The k experiences whose Ψ(F_k) is most similar to Ψ(query), best first."""
         if k <= 0 or not self._experiences:
             return []
-        vector = self._encode([query])[0]
+        vector = self._query_vectors.get(query)
+        if vector is None:  # agents ask the same few situations over and over: cache Ψ(F_q)
+            vector = self._encode([query])[0]
+            if len(self._query_vectors) >= _QUERY_CACHE:
+                self._query_vectors.pop(next(iter(self._query_vectors)))
+            self._query_vectors[query] = vector
         return [(self._experiences[row], score) for row, score in self.index.search(vector, k)]
 
     @property
