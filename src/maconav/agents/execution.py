@@ -116,8 +116,12 @@ class MapExecutor:
             here = self.map.vertex_at(outcome.pose.x, outcome.pose.y)
             ahead = self._ahead(here, outcome.pose.heading_index())
             if ahead is not None:
-                self.map.block(here, ahead)
-                return f"edge v{here}–v{ahead} marked blocked"
+                # whatever stopped the robot fills the cell: no side of it can be entered
+                i, j = self.map.lattice(ahead)
+                for di, dj in _HEADING_VEC:
+                    self.map.block(ahead, self.map.vertex_at((i + di) * self.step,
+                                                             (j + dj) * self.step))
+                return f"cell v{ahead} marked impassable from every side"
         return "nothing to mark"
 
     # -- deciding --------------------------------------------------------------------------
