@@ -215,7 +215,7 @@ class FakeExecutor:
         self.alternatives.append(vetoed)
         return self._proposal(self.alt, f"instead of {vetoed.action.value}")
 
-    def note_risk(self, x: float, y: float) -> None:
+    def note_risk(self, x: float, y: float, probability: float = 1.0) -> None:
         self.risky.append((x, y))
 
     def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:

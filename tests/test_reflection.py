@@ -225,3 +225,40 @@ def test_reflection_counts_against_ground_truth(hand_level) -> None:
     # EDR = 3/4, RA = 2/3, RSR = 0/1, MRA = 1/2, hit rate = 1 episode of 1
     assert (suite.EDR, suite.RA, suite.RSR, suite.MRA, suite.hit_rate) == (
         0.75, 2 / 3, 0.0, 0.5, 1.0)
+
+
+def test_memory_weighs_failures_against_success_patterns() -> None:
+    from maconav.agents.memory import MemoryAgent
+    from maconav.agents.reflection import SAFE
+    from maconav.experience import ExperienceBank, HashingEncoder
+    from maconav.types import Experience
+
+    def exp(kind: str) -> Experience:
+        cause = f"{TRANSPARENT}: glass" if kind == "fail" else f"{SAFE}: walkable"
+        return Experience(id=f"e-{kind}", features="glare ahead, doorway",
+                          f_err="glare ahead, doorway", a_err="MoveForward", cause=cause,
+                          a_corr="detour")
+
+    memory = MemoryAgent(ExperienceBank(HashingEncoder()))
+    assert memory.risk("glare ahead, doorway") is None  # empty bank: no retrieval at all
+    memory.store([exp("fail")] * 3 + [exp("safe")])  # support 3 : 1
+    alert = memory.risk("glare ahead, doorway")
+    assert alert is not None and alert.cleared and alert.probability == 0.75
+    assert alert.experience_id == "e-fail" and alert.cause.startswith(TRANSPARENT)
+    memory.store([exp("safe")] * 5)  # now 3 : 6
+    alert = memory.risk("glare ahead, doorway")
+    assert alert is not None and not alert.cleared and round(alert.probability, 3) == 0.333
+    unrelated = memory.risk("floor ahead")
+    assert unrelated is not None and not unrelated.cleared  # below τ_risk
+
+
+def test_a_walkable_glare_cell_becomes_a_success_pattern() -> None:
+    from maconav.agents.reflection import SAFE
+
+    here = Pose(x=0, y=0, theta=0)
+    history = [step(0, Action.MOVE_FORWARD, OutcomeStatus.MOVED, here,
+                    observation=scene(glare=True, doorway=True)),
+               step(1, Action.MOVE_FORWARD, OutcomeStatus.MOVED, here, observation=scene())]
+    experiences = RuleBasedGlobalReflector().review(history, "go", "DONE")
+    assert [(e.features, e.cause.split(":")[0]) for e in experiences] == [
+        ("glare ahead, doorway", SAFE)]

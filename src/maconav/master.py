@@ -268,8 +268,9 @@ class Master:
                 continue
             state.assessed.add(cell)
             features = cell_features((cue.x, cue.y), description, step)
-            if self._retrieve(state, features, t, None, (cue.x, cue.y)) is not None:
-                self.executor.note_risk(cue.x, cue.y)
+            alert = self._retrieve(state, features, t, None, (cue.x, cue.y))
+            if alert is not None:
+                self.executor.note_risk(cue.x, cue.y, alert.probability)
 
     def _risk(self, state: EpisodeState, proposal: ActionProposal,
               description: SceneDescription, t: int) -> RiskAlert | None:

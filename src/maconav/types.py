@@ -297,6 +297,8 @@ class RiskAlert(Model):
     experience_id: str
     similarity: float
     cleared: bool
+    probability: float = Field(default=1.0, ge=0, le=1,
+                               description="share of similar experiences that were failures")
     cause: str
     advice: str
 

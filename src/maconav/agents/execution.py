@@ -160,14 +160,15 @@ class MapExecutor:
                 self._risky[(min(here, ahead), max(here, ahead))] = self.risk_penalty
         return self._plan(subtask, description.pose, forbidden=vetoed.action)
 
-    def note_risk(self, x: float, y: float) -> None:
-        """Memory says the cell at (x, y) resembles a past failure: every edge into it
-        costs ``risk_penalty`` extra actions in planning."""
+    def note_risk(self, x: float, y: float, probability: float = 1.0) -> None:
+        """Memory says the cell at (x, y) resembles past failures with this probability:
+        every edge into it costs ``probability × risk_penalty`` extra actions."""
         v = self.map.vertex_at(x, y)
         i, j = self.map.lattice(v)
+        penalty = round(probability * self.risk_penalty)
         for di, dj in _HEADING_VEC:
             u = self.map.vertex_at((i + di) * self.step, (j + dj) * self.step)
-            self._risky[(min(u, v), max(u, v))] = self.risk_penalty
+            self._risky[(min(u, v), max(u, v))] = penalty
 
     def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
         proposal = self._plan_once(subtask, pose, forbidden)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from maconav.agents.reflection import SAFE
 from maconav.experience import ExperienceBank
 from maconav.types import Experience, RiskAlert, StepRecord
 
@@ -29,9 +30,13 @@ class MemoryAgent:
         retrieval: bool = True,
         writable: bool = True,
         keep_history: int | None = None,
+        min_probability: float = 0.5,
+        k_risk: int = 8,
     ) -> None:
         self.bank = bank if bank is not None else ExperienceBank()
         self.tau_risk = tau_risk
+        self.min_probability = min_probability
+        self.k_risk = k_risk
         self.retrieval = retrieval
         self.writable = writable
         self.keep_history = keep_history
@@ -58,15 +63,27 @@ class MemoryAgent:
         return self.bank.search(query, k)
 
     def risk(self, features: str) -> RiskAlert | None:
-        """The most similar stored failure; ``cleared`` when Sim > τ_risk (None: empty bank)."""
-        best = self.retrieve(features, k=1)
-        if not best:
+        """Weigh the stored experiences similar to ``features`` (Sim > τ_risk).
+
+        Failures and success patterns ("safe passage") both count, by their support:
+        ``probability`` = failures / all similar experiences. The alert is ``cleared``
+        when a similar failure exists and ``probability`` >= ``min_probability``.
+        None when the bank is empty.
+        """
+        found = self.retrieve(features, k=self.k_risk)
+        if not found:
             return None
-        experience, score = best[0]
+        similar = [(e, s) for e, s in found if s > self.tau_risk]
+        failures = [(e, s) for e, s in similar if not e.cause.startswith(SAFE)]
+        weight = {e.id: self.bank.support(e.id) for e, _ in similar}
+        total = sum(weight.values())
+        probability = sum(weight[e.id] for e, _ in failures) / total if total else 0.0
+        experience, score = failures[0] if failures else found[0]
         return RiskAlert(experience_id=experience.id, similarity=score,
-                         cleared=score > self.tau_risk, cause=experience.cause,
+                         cleared=bool(failures) and probability >= self.min_probability,
+                         probability=round(probability, 6), cause=experience.cause,
                          advice=f"{experience.cause}; instead of {experience.a_err}, "
-                                f"{experience.a_corr}")
+                                f"{experience.a_corr} (p = {probability:.2f})")
 
     def store(self, experiences: Sequence[Experience]) -> None:
         if not self.writable:

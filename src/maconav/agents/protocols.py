@@ -88,8 +88,8 @@ class Executor(Protocol):
         """Micro-planning after a veto: a different action for the same situation."""
         ...
 
-    def note_risk(self, x: float, y: float) -> None:
-        """Memory flagged the cell at (x, y) as resembling a past failure."""
+    def note_risk(self, x: float, y: float, probability: float = 1.0) -> None:
+        """Memory flagged the cell at (x, y) as resembling past failures."""
         ...
 
     def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:

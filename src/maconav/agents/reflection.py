@@ -50,6 +50,8 @@ TRANSPARENT = "transparent obstacle"
 UNSEEN = "unseen obstacle"
 DEAD_END = "dead end"
 OSCILLATION = "oscillation"
+#: A success pattern: a move through a cued cell that worked (the counter-evidence).
+SAFE = "safe passage"
 
 
 def situation(proposal: ActionProposal, description: SceneDescription,
@@ -185,6 +187,10 @@ class RuleBasedGlobalReflector:
                 exp = self._collision(history, t, instruction)
                 if exp is not None:
                     experiences.setdefault(exp.id, exp)
+            for t in range(segment.start, segment.end):
+                exp = self._passage(history, t, instruction)
+                if exp is not None:
+                    experiences.setdefault(exp.id, exp)
             if segment.cut in ("stagnation", "oscillation"):
                 exp = self._stuck(history, segment, instruction)
                 experiences.setdefault(exp.id, exp)
@@ -208,6 +214,23 @@ class RuleBasedGlobalReflector:
                     "but blocked the robot"
             fix = "treat the cell as blocked and route through another doorway"
         return _experience(features, "MoveForward", cause, fix, history, t, instruction)
+
+    def _passage(self, history: Sequence[StepRecord], t: int,
+                 instruction: str) -> Experience | None:
+        """A success pattern: MoveForward into a cued cell that did move. Stored next to
+        the failures, it lets memory weigh how often such a cue really means trouble."""
+        step = history[t]
+        if step.action is not Action.MOVE_FORWARD or step.outcome.status is not \
+                OutcomeStatus.MOVED:
+            return None
+        features = situation(ActionProposal(action=Action.MOVE_FORWARD,
+                                            expected=OutcomeStatus.MOVED, reason=""),
+                             step.observation)
+        if features is None or features.split(" ahead")[0] in ("floor", "closed door",
+                                                               "unknown"):
+            return None
+        return _experience(features, "none", f"{SAFE}: the {features.split(' ahead')[0]} "
+                           "ahead was walkable", "MoveForward", history, t, instruction)
 
     def _stuck(self, history: Sequence[StepRecord], segment: Segment,
                instruction: str) -> Experience:
