@@ -246,7 +246,12 @@ class RuleBasedGlobalReflector:
 
 def _experience(features: str, a_err: str, cause: str, a_corr: str,
                 history: Sequence[StepRecord], t: int, instruction: str) -> Experience:
-    digest = hashlib.blake2b(f"{features}|{a_err}|{cause.split(':')[0]}".encode(),
+    """The ID names one encounter (the instruction and the cell where it happened), so
+    one episode's two glass panes are two experiences; the bank then merges equal
+    content across encounters and its support counts them (structured refinement)."""
+    pose = history[t].pose
+    where = f"{instruction}|{round(pose.x)},{round(pose.y)},{pose.heading_index()}"
+    digest = hashlib.blake2b(f"{features}|{a_err}|{cause.split(':')[0]}|{where}".encode(),
                              digest_size=8).hexdigest()
     window = history[max(0, t - 5): t + 1]
     return Experience(
