@@ -35,15 +35,9 @@ def main(suite_name: str = "chain-3", seed: int = 0) -> None:
         judge.oracle_actions = len(shortest_plan(judge))
         instruction = robot.env.mission
         print(f"instruction: {instruction}")
-        events = master.run(robot, instruction)
-        while True:
-            try:
-                event = next(events)
-            except StopIteration as stop:
-                record = stop.value
-                break
-            print(f"t={event.t:3d} {event.phase:>10} → {event.next_phase:<10} "
-                  f"[{event.agent}] {event.summary}")
+        record = master.run_episode(robot, instruction, on_event=lambda event: print(
+            f"t={event.t:3d} {event.phase:>10} → {event.next_phase:<10} "
+            f"[{event.agent}] {event.summary}"))
         metrics = episode_metrics(judge.report())
     print(f"{record.final_phase}: {record.reason}")
     print(f"NL={metrics.NL} L*={judge.oracle_actions} SR={metrics.success:d} "

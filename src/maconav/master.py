@@ -184,13 +184,17 @@ class Master:
             wall_agents_s=max(state.wall_agents_s, 0.0),
         )
 
-    def run_episode(self, robot: Robot, instruction: str) -> EpisodeRecord:
+    def run_episode(self, robot: Robot, instruction: str,
+                    on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
+        """Run one episode to the end; ``on_event`` sees each transition as it happens."""
         events = self.run(robot, instruction)
         while True:
             try:
-                next(events)
+                event = next(events)
             except StopIteration as stop:
                 return stop.value  # type: ignore[no-any-return]
+            if on_event is not None:
+                on_event(event)
 
     # -- handlers ----------------------------------------------------------------------------
 

@@ -106,15 +106,7 @@ def run_episode(
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
-        events = master.run(robot, robot.env.mission)
-        while True:
-            try:
-                event = next(events)
-            except StopIteration as stop:
-                record = stop.value
-                break
-            if on_event is not None:
-                on_event(event)
+        record = master.run_episode(robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
     total = time.perf_counter() - started
