@@ -50,7 +50,8 @@ class RunConfig(Model):
     seed_offset: int = Field(default=0, ge=0)
     ablation: str = "full"
     radius_m: float = Field(default=1.0, gt=0, description="r for OSR")
-    encoder: str = Field(default="default", description="Ψ: default, minilm or hashing")
+    encoder: str = Field(default="default",
+                         description="Ψ of shared banks (transfer): default, minilm or hashing")
     tau_risk: float = Field(default=0.8, ge=-1, le=1, description="risk alert threshold")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)

@@ -61,8 +61,10 @@ class Ablation:
               writable: bool = True) -> Master:
         """A Master for one episode; ``bank`` carries experience across episodes."""
         on, ex = self.switches, config.executor
+        # Without a shared bank, experiences are written only at the episode's end and
+        # never read again, so the throwaway bank needs no model: hash, don't load MiniLM.
         memory = MemoryAgent(
-            bank=bank if bank is not None else ExperienceBank(encoder(config.encoder)),
+            bank=bank if bank is not None else ExperienceBank(HashingEncoder()),
             tau_risk=config.tau_risk, retrieval=on.memory, writable=writable and on.memory,
             keep_history=None if on.memory else 1,
         )
