@@ -23,11 +23,9 @@ from __future__ import annotations
 
 from maconav.agents.reflection import DEAD_END, TRANSPARENT
 from maconav.eval.metrics import ReflectionCounts
-from maconav.robots.minigrid import MiniGridJudge
+from maconav.robots.minigrid import DIR_VEC, MiniGridJudge
 from maconav.tasks.oracle import Oracle
 from maconav.types import Action, EpisodeRecord, StepRecord
-
-_DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 
 
 def _flagged(step: StepRecord) -> bool:
@@ -50,7 +48,7 @@ def _real(step: StepRecord, t: int, judge: MiniGridJudge, oracle: Oracle) -> boo
 
 def _true_hazard(t: int, judge: MiniGridJudge) -> str | None:
     x, y, d = judge.states[t]
-    ahead = (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1])
+    ahead = (x + DIR_VEC[d][0], y + DIR_VEC[d][1])
     if ahead in getattr(judge.env, "glass_cells", ()):
         return TRANSPARENT
     if (x, y) in getattr(judge.env, "dead_end_cells", ()):

@@ -53,7 +53,8 @@ from maconav.types import (
 )
 
 #: MiniGrid direction index → unit vector in grid coordinates (y down).
-_DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+#: MiniGrid direction index (0=E, 1=S, 2=W, 3=N) → unit vector in grid coordinates (y down).
+DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _HEADINGS = [0.0, math.pi / 2, math.pi, -math.pi / 2]
 _DIRECTIONS = [Direction.FRONT, Direction.RIGHT, Direction.BACK, Direction.LEFT]
 
@@ -268,7 +269,7 @@ class MiniGridRobot:
         grid, vis = self.env.gen_obs_grid()
         size = grid.width
         half = size // 2
-        dx, dy = _DIR_VEC[int(self.env.agent_dir)]
+        dx, dy = DIR_VEC[int(self.env.agent_dir)]
         ax, ay = (int(v) for v in self.env.agent_pos)
         perceive = getattr(self.env, "perceive_cell", None)
         detections: list[Detection] = []

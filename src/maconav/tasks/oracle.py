@@ -21,10 +21,9 @@ from collections import deque
 
 from minigrid.core.world_object import Door
 
-from maconav.robots.minigrid import MiniGridJudge
+from maconav.robots.minigrid import DIR_VEC, MiniGridJudge
 from maconav.types import Action
 
-_DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _MOVES = (Action.TURN_LEFT, Action.TURN_RIGHT, Action.MOVE_FORWARD)
 
 
@@ -97,14 +96,14 @@ class Oracle:
         elif action is Action.TURN_RIGHT:
             nd = (d + 1) % 4
         elif action is Action.MOVE_FORWARD:
-            ahead = (x + _DIR_VEC[d][0], y + _DIR_VEC[d][1])
+            ahead = (x + DIR_VEC[d][0], y + DIR_VEC[d][1])
             if ahead in self.closed:
                 # the door is toggled open first and the verifier looks at it; this
                 # only changes anything at the start, which was never verified
                 progress = self.advance(gi, mask, ahead)
             if ahead in self.passable:
                 nx, ny = ahead
-        front = (nx + _DIR_VEC[nd][0], ny + _DIR_VEC[nd][1])
+        front = (nx + DIR_VEC[nd][0], ny + DIR_VEC[nd][1])
         return (nx, ny, nd, *self.advance(*progress, front))
 
     def plan(self, pose: tuple[int, int, int], t: int) -> list[Action]:
