@@ -52,7 +52,6 @@ from maconav.types import (
     Views,
 )
 
-#: MiniGrid direction index → unit vector in grid coordinates (y down).
 #: MiniGrid direction index (0=E, 1=S, 2=W, 3=N) → unit vector in grid coordinates (y down).
 DIR_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _HEADINGS = [0.0, math.pi / 2, math.pi, -math.pi / 2]
