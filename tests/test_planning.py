@@ -328,3 +328,9 @@ def test_minigrid_robot_module_imports_on_its_own() -> None:
     result = subprocess.run([sys.executable, "-c", "import maconav.robots.minigrid"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
+
+
+def test_a_pronoun_refers_to_the_previous_landmark() -> None:
+    plan = RuleBasedPlanner().decompose("go to the red door and pass through it", [])
+    assert [(s.verb, s.landmark.phrase()) for s in plan.subtasks] == [
+        ("go to", "red door"), ("pass through", "red door")]

@@ -127,13 +127,25 @@ def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
     return [group] if group else []
 
 
+_PRONOUNS = frozenset({"it", "them", "there"})
+
+
 def split_instruction(instruction: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
-    """All ordered groups of the instruction (see module docstring)."""
+    """All ordered groups of the instruction (see module docstring).
+
+    A pronoun object ("pass through it") refers to the previous clause's landmark.
+    """
     text = re.sub(r"\s+", " ", instruction.strip().lower()).rstrip(".!")
-    groups = []
+    groups: list[list[tuple[str, str, LandmarkSpec]]] = []
     for segment in _SEQ_SPLIT.split(text):
         if segment and segment.strip(" ,"):
             groups.extend(_groups(segment.strip(" ,")))
+    previous: LandmarkSpec | None = None
+    for group in groups:
+        for i, (clause, verb, spec) in enumerate(group):
+            if spec.label in _PRONOUNS and previous is not None:
+                group[i] = (clause, verb, previous)
+            previous = group[i][2]
     return groups
 
 
