@@ -1,0 +1,142 @@
+"""Cost accounting: every model call as a :class:`CallRecord`, summed per role and step.
+
+A :class:`CallLedger` lives for one run; the runner tells it the current step
+(``ledger.step = t``) and agents append a record for each call they make,
+including the re-asks and the fall-backs to the rule-based agent. A
+:class:`PriceTable` turns tokens into money, and ``spend_cap`` stops a run
+before it costs more than that.
+
+>>> ledger = CallLedger()
+>>> ledger.add(CallRecord(role="planner", model="m", prompt_tokens=10, completion_tokens=2))
+>>> ledger.totals().calls, ledger.totals().prompt_tokens
+(1, 10)
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from maconav.llm.errors import BudgetExceededError
+
+CallStatus = Literal["ok", "reask", "fallback", "error", "cached"]
+
+
+class CallRecord(BaseModel):
+    """One attempt at one call (a re-ask is a second record with ``attempt`` 2)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    role: str
+    model: str = ""
+    step: int = 0
+    attempt: int = 1
+    status: CallStatus = "ok"
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_s: float = 0.0
+    cost_usd: float = 0.0
+    error: str | None = Field(default=None, description="why it was re-asked or fell back")
+
+    @property
+    def is_call(self) -> bool:
+        """Did this record reach a model (cached results and fall-backs did not)?"""
+        return self.status in ("ok", "reask", "error")
+
+
+class RoleTotals(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_s: float = 0.0
+    cost_usd: float = 0.0
+    reasks: int = 0
+    fallbacks: int = 0
+    cached: int = 0
+
+
+class ModelPrice(BaseModel):
+    """US dollars per million tokens."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    prompt: float = Field(ge=0)
+    completion: float = Field(ge=0)
+
+
+class PriceTable(BaseModel):
+    """Prices per model name, as data (a JSON or TOML file ``{model: {prompt, completion}}``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    prices: dict[str, ModelPrice] = Field(default_factory=dict)
+
+    @classmethod
+    def load(cls, path: Path) -> PriceTable:
+        text = path.read_text(encoding="utf-8")
+        if path.suffix == ".toml":
+            import tomllib
+
+            data = tomllib.loads(text)
+        else:
+            data = json.loads(text)
+        return cls(prices=data)
+
+    def cost(self, model: str, prompt_tokens: int, completion_tokens: int) -> float:
+        price = self.prices.get(model)
+        if price is None:
+            return 0.0
+        return (prompt_tokens * price.prompt + completion_tokens * price.completion) / 1e6
+
+
+class CallLedger:
+    """The calls of one run; optionally priced and capped."""
+
+    def __init__(self, prices: PriceTable | None = None, spend_cap: float | None = None) -> None:
+        self.prices = prices or PriceTable()
+        self.spend_cap = spend_cap
+        self.records: list[CallRecord] = []
+        self.step = 0
+
+    def check_budget(self) -> None:
+        """Raise before a call if the cap is already spent."""
+        if self.spend_cap is not None and self.spent() >= self.spend_cap:
+            raise BudgetExceededError(
+                f"spending cap of ${self.spend_cap:.4f} reached (${self.spent():.4f} spent)")
+
+    def add(self, record: CallRecord) -> None:
+        if record.cost_usd == 0.0 and record.is_call:
+            record = record.model_copy(update={"cost_usd": self.prices.cost(
+                record.model, record.prompt_tokens, record.completion_tokens)})
+        self.records.append(record)
+
+    def spent(self) -> float:
+        return sum(r.cost_usd for r in self.records)
+
+    def totals(self, records: Iterable[CallRecord] | None = None) -> RoleTotals:
+        total = RoleTotals()
+        for r in self.records if records is None else records:
+            if r.is_call:
+                total.calls += 1
+                total.prompt_tokens += r.prompt_tokens
+                total.completion_tokens += r.completion_tokens
+                total.latency_s += r.latency_s
+                total.cost_usd += r.cost_usd
+            total.reasks += r.status == "reask"
+            total.fallbacks += r.status == "fallback"
+            total.cached += r.status == "cached"
+        return total
+
+    def by_role(self) -> Mapping[str, RoleTotals]:
+        roles = sorted({r.role for r in self.records})
+        return {role: self.totals(r for r in self.records if r.role == role) for role in roles}
+
+    def by_step(self) -> Mapping[int, RoleTotals]:
+        steps = sorted({r.step for r in self.records})
+        return {t: self.totals(r for r in self.records if r.step == t) for t in steps}
