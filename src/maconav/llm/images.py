@@ -1,0 +1,63 @@
+"""Frames to :class:`ImagePart`\\ s, and image parts to the data URIs the wire carries.
+
+JPEG for camera frames (photographic, small), PNG for synthetic renders (flat
+colours and sharp edges that JPEG smears). Encoding is deterministic for a given
+Pillow version, so the same frame gives the same bytes and the same cassette key.
+
+>>> import numpy as np
+>>> part = encode_png(np.zeros((2, 2, 3), dtype=np.uint8))
+>>> part.media_type, data_uri(part)[:22]
+('image/png', 'data:image/png;base64,')
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from maconav.llm.types import ImagePart
+
+if TYPE_CHECKING:
+    from PIL import Image
+
+
+def data_uri(part: ImagePart) -> str:
+    """``data:<media type>;base64,<bytes>``, as OpenAI's ``image_url`` takes it.
+
+    >>> data_uri(ImagePart(data=b"abc", media_type="image/png"))
+    'data:image/png;base64,YWJj'
+    """
+    return f"data:{part.media_type};base64,{base64.b64encode(part.data).decode('ascii')}"
+
+
+def encode_jpeg(frame: Any, quality: int = 90) -> ImagePart:
+    """An H×W×3 ``uint8`` RGB frame as a JPEG part."""
+    buffer = io.BytesIO()
+    _image(frame).save(buffer, format="JPEG", quality=quality)
+    return ImagePart(data=buffer.getvalue(), media_type="image/jpeg")
+
+
+def encode_png(frame: Any) -> ImagePart:
+    """An H×W×3 ``uint8`` RGB frame as a (lossless) PNG part."""
+    buffer = io.BytesIO()
+    _image(frame).save(buffer, format="PNG")
+    return ImagePart(data=buffer.getvalue(), media_type="image/png")
+
+
+def _image(frame: Any) -> Image.Image:
+    array = np.asarray(frame)
+    if array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
+        raise ValueError(f"expected an H×W×3 uint8 RGB frame, got shape {array.shape} "
+                         f"and dtype {array.dtype}")
+    # Pillow is not a core dependency (it comes with the viz extra): import it on use.
+    try:
+        from PIL import Image
+    except ImportError as error:
+        raise ImportError("encoding frames needs Pillow: pip install pillow") from error
+    return Image.fromarray(array)
+
+
+__all__ = ["data_uri", "encode_jpeg", "encode_png"]
