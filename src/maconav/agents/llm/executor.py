@@ -1,0 +1,267 @@
+"""The LLM executor: a_t = π(s_current, D_t, M_t, H_t) with the model choosing where to go.
+
+A :class:`~maconav.agents.execution.MapExecutor` keeps the map and plans every
+path (over (vertex, heading) states, turns and risk penalties included). The
+model is shown the map summarised as vertex ids: the options (vertices next to
+a mapped target, the nearest frontiers), the landmarks on the map, the risk
+alerts memory raised (``note_risk`` and the retrievals logged in H, as the
+paper's proactive risk alerts) and the recent history. It picks one offered
+vertex with a reason; the ids are an enum of the offered ones, so any other id
+is an invalid answer and is re-asked. The map executor then plans the first
+action towards the chosen vertex. Its own choice is always offered first, and
+choosing it returns its proposal unchanged.
+
+``alternative`` (after a veto), ``choose``, ``note_risk`` and ``on_mismatch``
+are the map executor's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+from pydantic import Field, create_model
+
+from maconav.agents.execution import MapExecutor
+from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
+from maconav.agents.llm.schedule import Schedule
+from maconav.agents.llm.schemas import Answer, Short, one_of
+from maconav.agents.planning import front_point
+from maconav.llm.accounting import CallLedger
+from maconav.llm.backend import LLMBackend
+from maconav.llm.types import Decoding, Message
+from maconav.map import GeoTopoMap
+from maconav.types import (
+    ActionOutcome,
+    ActionProposal,
+    Pose,
+    SceneDescription,
+    StepRecord,
+    Subtask,
+)
+
+State = tuple[int, int]  # (vertex, heading index), as the map executor plans
+_FRONTIERS = 5
+_LANDMARKS = 6
+_HISTORY = 5
+_ALERTS = 6
+
+
+class MoveAnswer(Answer):
+    reason: Short
+    vertex: int
+
+
+@lru_cache(maxsize=256)
+def move_answer_model(vertices: tuple[int, ...]) -> type[MoveAnswer]:
+    """The answer schema when ``vertices`` are offered."""
+    return create_model("MoveAnswer", __base__=MoveAnswer,
+                        vertex=(one_of(vertices), Field(description="an offered vertex id")))
+
+
+@dataclass(frozen=True)
+class Option:
+    """A vertex the robot may head for: the cheapest state there and its cost in actions."""
+
+    vertex: int
+    kind: str  # "target" (next to a mapped target, facing it) or "frontier"
+    goal: State
+    actions: int
+
+
+class _Routes:
+    """The map executor's search from one pose.
+
+    It uses the map executor's private planning methods, because MapExecutor has no
+    public "plan to this vertex" yet (the integration notes ask for one).
+    """
+
+    def __init__(self, executor: MapExecutor, subtask: Subtask, pose: Pose) -> None:
+        self.executor = executor
+        self.start: State = executor._state(pose)
+        self.dist, self.parent = executor._search(self.start)
+        self.goals: set[State] = executor._goal_states(subtask)
+
+    def options(self) -> dict[int, Option]:
+        """Every reachable option, by vertex: target stands first, then frontiers, each
+        cheapest first. The robot's own vertex is a frontier of nothing (as for the map
+        executor) and a zero-cost state is no option: planning to it would be Stop."""
+        found: dict[int, Option] = {}
+        targets = sorted((self.dist[g], g) for g in self.goals
+                         if g in self.dist and g != self.start)
+        here = self.start[0]
+        frontiers = set(self.executor.map.frontiers()) - {here}
+        states = sorted((d, s) for s, d in self.dist.items() if s[0] in frontiers)
+        for kind, ranked in (("target", targets), ("frontier", states)):
+            for cost, state in ranked:
+                if state[0] not in found:
+                    found[state[0]] = Option(state[0], kind, state, cost)
+        return found
+
+    def proposal(self, option: Option, why: str) -> ActionProposal:
+        return self.executor._first_step(self.start, option.goal, self.parent, why)
+
+
+@dataclass(frozen=True)
+class _Commitment:
+    """A vertex the model chose, for the economy schedule to keep following."""
+
+    subtask: int
+    vertex: int
+    targets: frozenset[int]
+
+
+class LLMExecutor:
+    """Executor protocol over a model; ``fallback`` keeps the map and plans the paths."""
+
+    def __init__(self, backend: LLMBackend, ledger: CallLedger,
+                 fallback: MapExecutor | None = None, *, max_reasks: int = 2,
+                 schedule: Schedule | str = Schedule.PAPER,
+                 decoding: Decoding | None = None) -> None:
+        self.fallback = fallback or MapExecutor()
+        self.schedule = Schedule(schedule)
+        self.asker = Asker(backend, ledger, "executor", max_reasks, decoding)
+        self._reset_state()
+
+    @property
+    def map(self) -> GeoTopoMap:
+        return self.fallback.map
+
+    def _reset_state(self) -> None:
+        self._alerts: dict[int, str] = {}
+        self._seen = 0  # history entries already scanned for risk retrievals
+        self._commitment: _Commitment | None = None
+
+    # -- delegated to the map executor --------------------------------------------------------
+
+    def reset(self, pose: Pose) -> None:
+        self.fallback.reset(pose)
+        self._reset_state()
+
+    def update_map(self, pose: Pose, description: SceneDescription, t: int) -> None:
+        self.fallback.update_map(pose, description, t)
+
+    def choose(self, subtasks: Sequence[Subtask], history: Sequence[StepRecord]) -> Subtask:
+        return self.fallback.choose(subtasks, history)
+
+    def alternative(self, subtask: Subtask, description: SceneDescription,
+                    history: Sequence[StepRecord], vetoed: ActionProposal) -> ActionProposal:
+        self._commitment = None  # the way there was vetoed: decide afresh next step
+        return self.fallback.alternative(subtask, description, history, vetoed)
+
+    def note_risk(self, x: float, y: float, probability: float = 1.0) -> None:
+        self._alerts.setdefault(self.map.vertex_at(x, y),
+                                f"resembles past failures (p = {probability:.2f})")
+        self.fallback.note_risk(x, y, probability)
+
+    def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
+        self._commitment = None
+        return self.fallback.on_mismatch(proposal, outcome)
+
+    # -- deciding -----------------------------------------------------------------------------
+
+    def decide(self, subtask: Subtask, description: SceneDescription,
+               history: Sequence[StepRecord]) -> ActionProposal:
+        self._scan(history)
+        base = self.fallback.decide(subtask, description, history)
+        routes = _Routes(self.fallback, subtask, description.pose)
+        options = routes.options()
+        offered = self._offered(base, options)
+        targets = frozenset(v for v, o in options.items() if o.kind == "target")
+        kept = self._commitment
+        following = (self.schedule is Schedule.ECONOMY and kept is not None
+                     and kept.subtask == subtask.index and kept.targets == targets
+                     and kept.vertex in offered)
+        if not offered or following or (self.schedule is Schedule.ECONOMY
+                                        and len(offered) == 1):
+            # nothing to choose (the map executor looks again or gives up), one option
+            # only, or economy while still on the way to the vertex the model chose
+            self.asker.cached()
+            return self._go(base, routes, options, kept.vertex if following else None, "")
+        answer = self.asker.ask(self.messages(subtask, description, history, base, options),
+                                move_answer_model(tuple(offered)))
+        self._commitment = None if answer is None else _Commitment(subtask.index,
+                                                                    answer.vertex, targets)
+        if answer is None:
+            return base
+        return self._go(base, routes, options, answer.vertex, answer.reason)
+
+    @staticmethod
+    def _offered(base: ActionProposal, options: dict[int, Option]) -> list[int]:
+        """The vertex ids the model may choose: the map executor's own first, then the
+        target stands and the nearest frontiers."""
+        frontiers = [v for v, o in options.items() if o.kind == "frontier"][:_FRONTIERS]
+        targets = [v for v, o in options.items() if o.kind == "target"]
+        first = [] if base.target_vertex is None else [base.target_vertex]
+        return list(dict.fromkeys(first + targets + frontiers))
+
+    @staticmethod
+    def _go(base: ActionProposal, routes: _Routes, options: dict[int, Option],
+            vertex: int | None, reason: str) -> ActionProposal:
+        if vertex is None or vertex == base.target_vertex:
+            # the map executor's own choice; its reason comes first (reflection reads it)
+            return base.model_copy(update={"reason": f"{base.reason}; {reason}"}) \
+                if reason else base
+        option = options[vertex]
+        return routes.proposal(option, f"{option.kind} chosen by the model: {reason or 'kept'}")
+
+    # -- the prompt ---------------------------------------------------------------------------
+
+    def messages(self, subtask: Subtask, description: SceneDescription,
+                 history: Sequence[StepRecord], base: ActionProposal,
+                 options: dict[int, Option]) -> list[Message]:
+        """The decision prompt (public so that tests and tools can read it)."""
+        pose = description.pose
+        stats = self.map.stats()
+        return load_prompt("executor").render(
+            subtask=subtask_text(subtask), here=self.map.vertex_at(pose.x, pose.y),
+            position=point(pose.x, pose.y), heading=heading(pose),
+            scene=description.to_text(),
+            map=f"{stats.vertices} vertices, {stats.frontiers} frontiers, "
+                f"{stats.landmarks} landmarks, {stats.blocked_edges} blocked edges",
+            landmarks=bullets(self._landmarks(subtask, pose)),
+            risks=bullets(f"v{v} at {point(*self.map.position(v))}: {text}"
+                          for v, text in list(self._alerts.items())[-_ALERTS:]),
+            history=bullets(step_line(s) for s in history[-_HISTORY:]),
+            options=bullets(self._option_line(v, options.get(v), subtask, base)
+                            for v in self._offered(base, options)))
+
+    def _option_line(self, vertex: int, option: Option | None, subtask: Subtask,
+                     base: ActionProposal) -> str:
+        where = point(*self.map.position(vertex))
+        if option is None:  # only the map executor's "facing it already, press on"
+            what = f"here, facing the {subtask.landmark.phrase()}"
+        elif option.kind == "target":
+            what = f"next to the {subtask.landmark.phrase()}, {option.actions} actions"
+        else:
+            what = f"frontier, {option.actions} actions"
+        mine = " (the path planner's choice)" if vertex == base.target_vertex else ""
+        return f"v{vertex} {where}: {what}{mine}"
+
+    def _landmarks(self, subtask: Subtask, pose: Pose) -> list[str]:
+        """Map sightings, those matching the subtask first, then by distance."""
+        spec = subtask.landmark
+        rows = []
+        for s in self.map.landmarks():
+            x, y = self.map.position(s.vertex)
+            rows.append((not spec.accepts(s.label, s.color, x, y),
+                         math.hypot(x - pose.x, y - pose.y), s))
+        rows.sort(key=lambda row: row[:2])
+        return [f"{s.phrase()} at v{s.vertex} {point(*self.map.position(s.vertex))}"
+                + ("" if other else " (matches the subtask)")
+                for other, _, s in rows[:_LANDMARKS]]
+
+    def _scan(self, history: Sequence[StepRecord]) -> None:
+        """Collect the risk retrievals logged in H since the last decision, by cell."""
+        step = self.map.step
+        for record in history[self._seen:]:
+            for event in record.reflections:
+                if event.kind != "retrieval" or not event.flagged:
+                    continue
+                # a pre-check retrieval is about the cell ahead of that step's pose
+                x, y = event.at or front_point(record.pose, step)
+                self._alerts[self.map.vertex_at(x, y)] = event.detail
+        self._seen = len(history)

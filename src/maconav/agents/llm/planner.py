@@ -1,0 +1,210 @@
+"""The LLM task planner: decomposition S = G_LLM(N | Θ_plan), verification φ_t = V(s_i, O_t, H_t).
+
+Decomposition. The answer's words are enums made from the instruction itself
+(labels, colours and descriptive words must occur in it; locations only when it
+names them), and "may be done in any order with the previous subtask" is a
+boolean, so groups are well ordered by construction. A subtask that names no
+landmark (label "object" and no colour) is an impossible answer.
+
+Verification combines the model with the rule-based planner's consistent-evidence
+rule, which stays a guard against a model that calls a subtask done too early:
+
+- ``done`` = the model says done **and** the evidence rule says done;
+- ``progress`` = 1 when done, else the smaller of the model's and the rule's;
+- on a fall-back, or when the economy schedule skips the call (the rule says not
+  done, so no answer could complete the subtask), the rule's verdict is returned.
+
+>>> from maconav.llm.accounting import CallLedger
+>>> from maconav.llm.testing import ScriptedBackend
+>>> reply = ('{"subtasks": [{"with_previous": false, "verb": "go to", "label": "key", '
+...          '"color": "none", "location": "none", "definite": false, "words": []}]}')
+>>> planner = LLMPlanner(ScriptedBackend([reply]), CallLedger())
+>>> [s.landmark.phrase() for s in planner.decompose("walk over to a key", []).subtasks]
+['key']
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Literal
+
+from pydantic import Field, create_model
+
+from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.prompts import (
+    bullets,
+    heading,
+    landmark_text,
+    load_prompt,
+    point,
+    subtask_text,
+)
+from maconav.agents.llm.schedule import Schedule
+from maconav.agents.llm.schemas import Answer, Short, one_of
+from maconav.agents.planning import COLOURS, RuleBasedPlanner, front_point
+from maconav.agents.protocols import Retrieved
+from maconav.llm.accounting import CallLedger
+from maconav.llm.backend import LLMBackend
+from maconav.llm.types import Decoding, Message
+from maconav.types import (
+    LandmarkSpec,
+    Plan,
+    SceneDescription,
+    StepRecord,
+    Subtask,
+    Verification,
+)
+
+Verb = Literal["go to", "pass through", "find", "enter"]
+#: Words that cannot be a landmark's category: function words and locations.
+_NOT_LABELS = frozenset(
+    "a an the and then to go walk head move get after before you your first next finally "
+    "lastly that of at in on by into through over up it them there please now "
+    "front behind left right".split())
+#: The location enum value and the instruction word that licenses it.
+_LOCATIONS = {"front": "front", "behind": "behind", "left": "left", "right": "right"}
+_MAX_SUBTASKS = 10
+
+
+class SubtaskAnswer(Answer):
+    with_previous: bool
+    verb: Verb
+    label: str
+    color: str
+    location: str
+    definite: bool
+    words: list[str]
+
+
+class PlanAnswer(Answer):
+    subtasks: list[SubtaskAnswer]
+
+
+class VerifyAnswer(Answer):
+    evidence: Short
+    progress: Literal[0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100] = Field(
+        description="percent complete")
+    done: bool
+
+
+def instruction_words(instruction: str) -> list[str]:
+    """The distinct lower-case words of an instruction, in order (``gray`` read as ``grey``).
+
+    >>> instruction_words("Go to the gray box, then go to the box")
+    ['go', 'to', 'the', 'grey', 'box', 'then']
+    """
+    words = re.findall(r"[a-z]+", instruction.lower())
+    return list(dict.fromkeys("grey" if w == "gray" else w for w in words))
+
+
+@lru_cache(maxsize=64)
+def plan_answer_model(words: tuple[str, ...]) -> type[PlanAnswer]:
+    """The decomposition schema for an instruction made of ``words``."""
+    labels = ["object", *(w for w in words if w not in _NOT_LABELS and w not in COLOURS)]
+    colours = ["none", *(w for w in words if w in COLOURS)]
+    locations = ["none", *(loc for loc, word in _LOCATIONS.items() if word in words)]
+    subtask = create_model(
+        "SubtaskAnswer", __base__=SubtaskAnswer,
+        label=(one_of(labels), Field(description="the landmark's category")),
+        color=(one_of(colours), ...),
+        location=(one_of(locations), Field(description="relative to the start pose")),
+        words=(list[one_of(words)], Field(max_length=3)),  # type: ignore[misc]
+    )
+    return create_model("PlanAnswer", __base__=PlanAnswer,
+                        subtasks=(list[subtask], Field(min_length=1,  # type: ignore[valid-type]
+                                                       max_length=_MAX_SUBTASKS)))
+
+
+def _names_no_landmark(answer: PlanAnswer) -> str | None:
+    empty = [i for i, s in enumerate(answer.subtasks) if s.label == "object" and s.color == "none"]
+    if empty:
+        return (f"subtask {empty[0]} names no landmark: give the label or the colour of what "
+                "the robot must reach")
+    return None
+
+
+def to_plan(instruction: str, answer: PlanAnswer) -> Plan:
+    """Number the subtasks and turn ``with_previous`` flags into ordered groups."""
+    subtasks = []
+    group = -1
+    for i, s in enumerate(answer.subtasks):
+        group += not (s.with_previous and i > 0)
+        spec = LandmarkSpec(label=None if s.label == "object" else s.label,
+                            color=None if s.color == "none" else s.color,
+                            location=None if s.location == "none" else s.location,
+                            definite=s.definite, words=list(dict.fromkeys(s.words)))
+        article = "the" if s.definite else "a"
+        subtasks.append(Subtask(index=i, text=f"{s.verb} {article} {landmark_text(spec)}",
+                                verb=s.verb, landmark=spec, group=group))
+    return Plan(instruction=instruction, subtasks=subtasks)
+
+
+class LLMPlanner:
+    """Planner protocol over a model, with ``fallback`` for decomposition and as the guard
+    of verification (see the module docstring)."""
+
+    def __init__(self, backend: LLMBackend, ledger: CallLedger,
+                 fallback: RuleBasedPlanner | None = None, *, max_reasks: int = 2,
+                 schedule: Schedule | str = Schedule.PAPER,
+                 decoding: Decoding | None = None) -> None:
+        self.fallback = fallback or RuleBasedPlanner()
+        self.schedule = Schedule(schedule)
+        self.asker = Asker(backend, ledger, "planner", max_reasks, decoding)
+
+    def decompose(self, instruction: str, hints: Retrieved) -> Plan:
+        lessons = [f"{e.cause}; instead of {e.a_err}: {e.a_corr}" for e, _ in hints]
+        messages = load_prompt("planner_decompose").render(instruction=instruction,
+                                                           hints=bullets(lessons))
+        output = plan_answer_model(tuple(instruction_words(instruction)))
+        answer = self.asker.ask(messages, output, _names_no_landmark)
+        if answer is None:
+            return self.fallback.decompose(instruction, hints)
+        return to_plan(instruction, answer)
+
+    def verify(self, subtask: Subtask, description: SceneDescription,
+               history: Sequence[StepRecord]) -> Verification:
+        guard = self.fallback.verify(subtask, description, history)
+        if self.schedule is Schedule.ECONOMY and not guard.done:
+            self.asker.cached()
+            return guard
+        answer = self.asker.ask(self.messages(subtask, description, history, guard),
+                                VerifyAnswer)
+        if answer is None:
+            return guard
+        done = answer.done and guard.done
+        return Verification(progress=1.0 if done else min(answer.progress / 100, guard.progress),
+                            done=done, evidence=f"{answer.evidence} (rule: {guard.evidence})")
+
+    def messages(self, subtask: Subtask, description: SceneDescription,
+                 history: Sequence[StepRecord], guard: Verification) -> list[Message]:
+        """The verification prompt (public so that tests and tools can read it)."""
+        pose = history[-1].outcome.pose if history else description.pose
+        last = (f"{history[-1].action.value} → {history[-1].outcome.status.value}"
+                if history else "none yet")
+        step = self.fallback.step
+        fx, fy = front_point(pose, step)
+        matches = [f"{lm.phrase()} at {point(lm.x, lm.y)}, {lm.distance:.1f} m"
+                   for lm in self.fallback.matching(subtask, description.landmarks)]
+        return load_prompt("planner_verify").render(
+            subtask=subtask_text(subtask), position=point(pose.x, pose.y),
+            heading=heading(pose), last_action=last, scene=description.to_text(),
+            front=_cell(description, fx, fy, step), matches=bullets(matches),
+            rule=guard.evidence)
+
+
+def _cell(description: SceneDescription, x: float, y: float, step: float) -> str:
+    """What the description holds at (x, y)."""
+    def near(p: tuple[float, float]) -> bool:
+        return math.hypot(p[0] - x, p[1] - y) < step / 2
+
+    things = [lm.phrase() for lm in description.landmarks if near((lm.x, lm.y))]
+    if things:
+        return ", ".join(things)
+    if any(near(p) for p in description.obstacles):
+        return "a wall or obstacle"
+    if any(near(p) for p in description.free_space):
+        return "free floor"
+    return "not seen"
