@@ -8,12 +8,12 @@ agent layer to answer (a re-ask, a fall-back).
 
 The structured-output modes differ in where the schema goes:
 
-=====================  =====================================================
-``json_schema``        ``response_format`` json_schema, ``strict: true`` (OpenAI, vLLM)
-``json_object_schema`` ``response_format`` json_object with a ``schema`` (llama-cpp-python)
-``tools``              one forced function tool whose parameters are the schema
-``prompt``             the schema as instructions in the system message
-=====================  =====================================================
+======================  ===================================================================
+``json_schema``         ``response_format`` json_schema, ``strict: true`` (OpenAI, vLLM)
+``json_object_schema``  ``response_format`` json_object with a ``schema`` (llama-cpp-python)
+``tools``               one forced function tool whose parameters are the schema
+``prompt``              the schema as instructions in the system message
+======================  ===================================================================
 
 >>> client = OpenAICompatibleClient("http://localhost:8080/v1", "qwen2.5-vl", api_key="sk-x")
 >>> client
@@ -27,6 +27,7 @@ import email.utils
 import json
 import logging
 import os
+import random
 import time
 from collections.abc import Callable, Mapping
 from datetime import datetime, timezone
@@ -62,10 +63,10 @@ class RetryPolicy(BaseModel):
     """When to try a request again, and how long to wait in between.
 
     A server's ``retry-after-ms`` / ``retry-after`` wait is honoured up to
-    ``max_retry_after_s``; otherwise the wait grows exponentially from
-    ``backoff_initial_s`` to ``backoff_max_s`` plus up to ``jitter_s`` of noise. No
-    retry starts once its wait would take the call past ``time_budget_s``; an
-    attempt in flight is bounded by the client's ``timeout``.
+    ``max_retry_after_s``; otherwise the n-th wait is ``backoff_initial_s * 2**(n-1)``,
+    capped at ``backoff_max_s``, plus up to ``jitter_s`` of random noise. No retry
+    starts once its wait would take the call past ``time_budget_s``; an attempt in
+    flight is bounded by the client's ``timeout``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -124,9 +125,6 @@ class OpenAICompatibleClient:
         self._guarded = transport is None
         self._sleep = sleep
         self._clock = clock
-        self._backoff = tenacity.wait_exponential_jitter(
-            initial=self.retry.backoff_initial_s, max=self.retry.backoff_max_s,
-            jitter=self.retry.jitter_s)
         self._http = httpx.Client(
             headers={"Authorization": f"Bearer {self._key}"} if self._key else {},
             timeout=httpx.Timeout(timeout, connect=min(connect_timeout, timeout)),
@@ -204,6 +202,7 @@ class OpenAICompatibleClient:
         policy = self.retry
 
         def over_budget(state: tenacity.RetryCallState) -> bool:
+            # upcoming_sleep is the wait just computed: tenacity >= 8.3 waits, then stops.
             return self._clock() - start + state.upcoming_sleep > policy.time_budget_s
 
         retrying = tenacity.Retrying(
@@ -224,11 +223,14 @@ class OpenAICompatibleClient:
         return data
 
     def _wait(self, state: tenacity.RetryCallState) -> float:
+        policy = self.retry
         assert state.outcome is not None
         error = state.outcome.exception()
         if isinstance(error, _Retryable) and error.retry_after is not None:
-            return min(error.retry_after, self.retry.max_retry_after_s)
-        return self._backoff(state)
+            return min(error.retry_after, policy.max_retry_after_s)
+        backoff = policy.backoff_initial_s * 2 ** (state.attempt_number - 1)
+        # Jitter on top of the cap too, so that capped clients do not retry in lockstep.
+        return min(backoff, policy.backoff_max_s) + random.uniform(0, policy.jitter_s)
 
     def _post(self, body: dict[str, Any], attempt: int) -> Any:
         if self._guarded:

@@ -106,7 +106,9 @@ def _strict(schema: dict[str, Any], root: dict[str, Any], where: str) -> dict[st
             schema[key] = [_strict(sub, root, where) for sub in schema[key]]
     if isinstance(schema.get("items"), dict):
         schema["items"] = _strict(schema["items"], root, where)
-    if schema.get("type") == "object" or "properties" in schema:
+    kind = schema.get("type")
+    if "properties" in schema or kind == "object" or (isinstance(kind, list)
+                                                      and "object" in kind):
         _close_object(schema, root, where)
     if "$ref" in schema and len(schema) > 1:
         # A $ref with siblings (a field's description) is not allowed: inline one level.

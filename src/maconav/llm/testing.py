@@ -3,6 +3,7 @@
 * :class:`ScriptedBackend`, :class:`FunctionBackend`, :class:`MinimalBackend` — no
   model, no network, full control over what the "model" says.
 * :class:`CountingBackend` — counts another backend's calls per agent role.
+* :class:`FakeClock` — a clock and a sleep for a client, so retry waits take no time.
 * :func:`network_allowed` / :func:`allow_network` — real HTTP is refused under pytest
   unless a test asks for it (or ``MACONAV_ALLOW_NETWORK=1``).
 * :class:`FaultServer` — an OpenAI-compatible HTTP server on 127.0.0.1 that answers
@@ -204,6 +205,28 @@ class CountingBackend:
     def complete(self, request: ChatRequest) -> ChatReply:
         self.counts[request.role] += 1
         return self.inner.complete(request)
+
+
+class FakeClock:
+    """Time that passes only when slept: give a client ``sleep=clock.sleep, clock=clock``
+    and its retry waits take no time, and are kept in ``slept``.
+
+    >>> clock = FakeClock()
+    >>> clock.sleep(1.5)
+    >>> clock(), clock.slept
+    (1.5, [1.5])
+    """
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.slept: list[float] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.now += seconds
 
 
 # --- the network guard ----------------------------------------------------------------
@@ -431,7 +454,7 @@ class _Handler(BaseHTTPRequestHandler):
         """Silent: the test output should show the test, not an access log."""
 
 
-__all__ = ["ALLOW_NETWORK_ENV", "CountingBackend", "FaultServer", "FunctionBackend",
+__all__ = ["ALLOW_NETWORK_ENV", "CountingBackend", "FakeClock", "FaultServer", "FunctionBackend",
            "MinimalBackend", "NetworkDisabledError", "ReceivedRequest", "ScriptedBackend",
            "ServerReply", "allow_network", "chat_completion", "check_network", "error_body",
            "minimal_completion", "minimal_value", "network_allowed", "parse_reply"]
