@@ -219,6 +219,16 @@ def test_restore_defaults_drops_only_nulls_the_field_rejects() -> None:
     assert plan.target.distance == 1.0 and plan.maybe is None
 
 
+def test_restore_defaults_follows_optional_lists_and_recursion() -> None:
+    class Shelf(BaseModel):
+        items: list[Landmark] | None = None
+
+    data = {"items": [{"name": "ab", "distance": None, "aliases": None}]}
+    assert restore_defaults(Shelf, data) == {"items": [{"name": "ab"}]}
+    tree = {"label": "a", "children": [{"label": "b", "children": None}]}
+    assert restore_defaults(Node, tree) == {"label": "a", "children": [{"label": "b"}]}
+
+
 def test_parse_reply_accepts_strict_nulls_and_fences() -> None:
     text = ('Here it is:\n```json\n{"name": "door", "distance": null, "aliases": null}\n```')
     assert parse_reply(request(Landmark), text) == Landmark(name="door")

@@ -158,16 +158,16 @@ def _accepts_null(schema: dict[str, Any], root: dict[str, Any]) -> bool:
 
 
 def _restore(value: Any, schema: dict[str, Any], root: dict[str, Any]) -> Any:
-    if "$ref" in schema:
-        schema = resolve_ref(root, schema["$ref"])
-    if isinstance(value, list) and isinstance(schema.get("items"), dict):
-        return [_restore(v, schema["items"], root) for v in value]
-    if not isinstance(value, dict):
+    if not isinstance(value, (list, dict)):
         return value
-    objects = [s for s in _alternatives(schema, root) if "properties" in s]
-    if len(objects) != 1:
-        return value
-    properties, required = objects[0]["properties"], set(objects[0].get("required", []))
+    key = "items" if isinstance(value, list) else "properties"
+    shapes = [s for s in _alternatives(schema, root) if isinstance(s.get(key), dict)]
+    if len(shapes) != 1:
+        return value  # nothing to follow, or a union whose branch pydantic decides
+    shape = shapes[0]
+    if isinstance(value, list):
+        return [_restore(item, shape["items"], root) for item in value]
+    properties, required = shape["properties"], set(shape.get("required", []))
     restored = {}
     for name, item in value.items():
         sub = properties.get(name)
@@ -180,15 +180,12 @@ def _restore(value: Any, schema: dict[str, Any], root: dict[str, Any]) -> Any:
 
 def _alternatives(schema: dict[str, Any], root: dict[str, Any]) -> list[dict[str, Any]]:
     """The branches of a union (flattened, refs followed), or the schema itself."""
+    if "$ref" in schema:
+        schema = resolve_ref(root, schema["$ref"])
     branches = schema.get("anyOf", schema.get("oneOf"))
     if branches is None:
         return [schema]
-    found: list[dict[str, Any]] = []
-    for branch in branches:
-        if "$ref" in branch:
-            branch = resolve_ref(root, branch["$ref"])
-        found.extend(_alternatives(branch, root))
-    return found
+    return [alternative for branch in branches for alternative in _alternatives(branch, root)]
 
 
 __all__ = ["resolve_ref", "restore_defaults", "schema_instructions", "schema_name",
