@@ -69,7 +69,7 @@ class Option:
     vertex: int
     kind: str  # "target" (next to a mapped target, facing it) or "frontier"
     goal: State
-    actions: int
+    actions: float  # with risk priced in, as the map executor counts
 
 
 class _Routes:
@@ -172,15 +172,16 @@ class LLMExecutor:
         offered = self._offered(base, options)
         targets = frozenset(v for v, o in options.items() if o.kind == "target")
         kept = self._commitment
-        following = (self.schedule is Schedule.ECONOMY and kept is not None
-                     and kept.subtask == subtask.index and kept.targets == targets
-                     and kept.vertex in offered)
-        if not offered or following or (self.schedule is Schedule.ECONOMY
-                                        and len(offered) == 1):
+        following = None
+        if self.schedule is Schedule.ECONOMY and kept is not None and kept.vertex in offered \
+                and (kept.subtask, kept.targets) == (subtask.index, targets):
+            following = kept.vertex
+        if not offered or following is not None or (self.schedule is Schedule.ECONOMY
+                                                     and len(offered) == 1):
             # nothing to choose (the map executor looks again or gives up), one option
             # only, or economy while still on the way to the vertex the model chose
             self.asker.cached()
-            return self._go(base, routes, options, kept.vertex if following else None, "")
+            return self._go(base, routes, options, following, "")
         answer = self.asker.ask(self.messages(subtask, description, history, base, options),
                                 move_answer_model(tuple(offered)))
         self._commitment = None if answer is None else _Commitment(subtask.index,
@@ -235,9 +236,9 @@ class LLMExecutor:
         if option is None:  # only the map executor's "facing it already, press on"
             what = f"here, facing the {subtask.landmark.phrase()}"
         elif option.kind == "target":
-            what = f"next to the {subtask.landmark.phrase()}, {option.actions} actions"
+            what = f"next to the {subtask.landmark.phrase()}, {option.actions:.3g} actions"
         else:
-            what = f"frontier, {option.actions} actions"
+            what = f"frontier, {option.actions:.3g} actions"
         mine = " (the path planner's choice)" if vertex == base.target_vertex else ""
         return f"v{vertex} {where}: {what}{mine}"
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 from pydantic import Field, create_model
 
@@ -43,10 +44,11 @@ class SceneAnswer(Answer):
 @lru_cache(maxsize=64)
 def scene_answer_model(n: int) -> type[SceneAnswer]:
     """The answer schema for ``n`` numbered detections."""
+    indices: Any = list[one_of(range(n))]  # type: ignore[misc]
     return create_model(
         "SceneAnswer", __base__=SceneAnswer,
-        relevant=(list[one_of(range(n))],  # type: ignore[misc]
-                  Field(max_length=min(n, _MAX_RELEVANT), description="most relevant first")),
+        relevant=(indices, Field(max_length=min(n, _MAX_RELEVANT),
+                                 description="most relevant first")),
         target=(one_of(range(-1, n)), Field(description="-1 when the target is not seen")),
     )
 
@@ -77,12 +79,11 @@ class LLMObserver:
         if self.schedule is Schedule.ECONOMY and self._last is not None \
                 and self._last[0] == key:
             self.asker.cached()
-            answer: SceneAnswer | None = self._last[1]
-        else:
-            answer = self.asker.ask(messages, scene_answer_model(len(detections)))
-            if answer is None:
-                return base
-            self._last = (key, answer)
+            return self._apply(base, detections, self._last[1])
+        answer = self.asker.ask(messages, scene_answer_model(len(detections)))
+        if answer is None:
+            return base
+        self._last = (key, answer)
         return self._apply(base, detections, answer)
 
     def messages(self, views: Views, subtask: Subtask | None,
@@ -100,15 +101,16 @@ class LLMObserver:
             images=[image for _, image in images],
             subtask=subtask_text(subtask),
             landmark=landmark_text(spec) if spec is not None else "nothing yet",
-            pictures=", ".join(f"facing {deg}°" for deg, _ in images) or "none",
+            pictures=", ".join(f"{k} at heading {deg}°" for k, (deg, _) in enumerate(images, 1))
+            or "none",
             detections=bullets(lines, empty="nothing detected"))
 
     def _apply(self, base: SceneDescription, detections: list[Landmark],
                answer: SceneAnswer) -> SceneDescription:
-        ranked = list(dict.fromkeys(([answer.target] if answer.target >= 0 else [])
-                                    + answer.relevant))
-        score = {i: 1.0 if i == answer.target else max(0.5, 0.9 - 0.1 * k)
-                 for k, i in enumerate(ranked)}
+        others = [i for i in dict.fromkeys(answer.relevant) if i != answer.target]
+        score = {i: max(0.5, 0.9 - 0.1 * k) for k, i in enumerate(others)}
+        if answer.target >= 0:
+            score[answer.target] = 1.0
         landmarks = [lm.model_copy(update={"salience": score.get(i, 0.1)})
                      for i, lm in enumerate(detections)]
         target = landmarks[answer.target] if answer.target >= 0 else None

@@ -29,7 +29,7 @@ import math
 import re
 from collections.abc import Sequence
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, create_model
 
@@ -106,16 +106,17 @@ def plan_answer_model(words: tuple[str, ...]) -> type[PlanAnswer]:
     labels = ["object", *(w for w in words if w not in _NOT_LABELS and w not in COLOURS)]
     colours = ["none", *(w for w in words if w in COLOURS)]
     locations = ["none", *(loc for loc, word in _LOCATIONS.items() if word in words)]
+    descriptive: Any = list[one_of(words)]  # type: ignore[misc]
     subtask = create_model(
         "SubtaskAnswer", __base__=SubtaskAnswer,
         label=(one_of(labels), Field(description="the landmark's category")),
         color=(one_of(colours), ...),
         location=(one_of(locations), Field(description="relative to the start pose")),
-        words=(list[one_of(words)], Field(max_length=3)),  # type: ignore[misc]
+        words=(descriptive, Field(max_length=3)),
     )
+    subtasks: Any = list[subtask]  # type: ignore[valid-type]
     return create_model("PlanAnswer", __base__=PlanAnswer,
-                        subtasks=(list[subtask], Field(min_length=1,  # type: ignore[valid-type]
-                                                       max_length=_MAX_SUBTASKS)))
+                        subtasks=(subtasks, Field(min_length=1, max_length=_MAX_SUBTASKS)))
 
 
 def _names_no_landmark(answer: PlanAnswer) -> str | None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import lru_cache
+from typing import Any
 
 from pydantic import Field, create_model
 
@@ -64,16 +65,16 @@ def incident_kind(experience: Experience) -> str:
 def review_answer_model(collisions: tuple[int, ...], stuck: tuple[int, ...],
                         passages: tuple[int, ...]) -> type[ReviewAnswer]:
     """The answer schema for these incident numbers, per kind."""
-    def lessons(kind: str, ids: tuple[int, ...]) -> object:
+    def items(kind: str, ids: tuple[int, ...]) -> Any:
+        if kind == "passages":
+            return list[one_of(ids)], Field(max_length=len(ids))  # type: ignore[misc]
         lesson = create_model(_LESSON_MODELS[kind], __base__=Lesson, incident=(one_of(ids), ...),
                               cause=(one_of(CAUSES[kind]), ...))
         return list[lesson], Field(max_length=len(ids))  # type: ignore[valid-type]
 
     return create_model("ReviewAnswer", __base__=ReviewAnswer,
-                        collisions=lessons("collisions", collisions),
-                        stuck=lessons("stuck", stuck),
-                        passages=(list[one_of(passages)],  # type: ignore[misc]
-                                  Field(max_length=len(passages))))
+                        collisions=items("collisions", collisions), stuck=items("stuck", stuck),
+                        passages=items("passages", passages))
 
 
 class LLMGlobalReflector:

@@ -75,13 +75,13 @@ def build_llm_agents(
         raise ValueError(f"no LLM agent for {', '.join(unknown)}; LLM roles are "
                          f"{', '.join(LLM_ROLES)} (memory and local reflection are rule-based)")
     agents: dict[str, Any] = {**rule_based_agents(step), **(rule_based or {})}
-    common = {"max_reasks": max_reasks, "decoding": decoding}
+    asking: dict[str, Any] = {"max_reasks": max_reasks, "decoding": decoding}
+    scheduled: dict[str, Any] = {**asking, "schedule": schedule}
     make: dict[str, Callable[[LLMBackend, Any], Any]] = {
-        "planner": lambda b, f: LLMPlanner(b, ledger, f, schedule=schedule, **common),
-        "observer": lambda b, f: LLMObserver(b, ledger, f, schedule=schedule, vision=vision,
-                                             **common),
-        "executor": lambda b, f: LLMExecutor(b, ledger, f, schedule=schedule, **common),
-        "global_reflector": lambda b, f: LLMGlobalReflector(b, ledger, f, **common),
+        "planner": lambda b, f: LLMPlanner(b, ledger, f, **scheduled),
+        "observer": lambda b, f: LLMObserver(b, ledger, f, vision=vision, **scheduled),
+        "executor": lambda b, f: LLMExecutor(b, ledger, f, **scheduled),
+        "global_reflector": lambda b, f: LLMGlobalReflector(b, ledger, f, **asking),
     }
     for role, backend in backends.items():
         if agents[role] is not None:
