@@ -53,7 +53,7 @@ def test_the_prompt_lists_segments_and_incidents() -> None:
     review(backend)
     text = backend.requests[0].messages[1].text()
     assert f"Instruction: {INSTRUCTION}" in text and "Outcome: FAILED after 1 actions" in text
-    assert "- t=0..0, subtask 0, ended by end, collisions at t=0" in text
+    assert "- t=0..0, subtask 0, ended by the end of the episode, collisions at t=0" in text
     assert "- [0] collision at (0, 0): glare ahead; last actions MoveForward" in text
 
 

@@ -39,6 +39,8 @@ from maconav.types import Experience, StepRecord
 CAUSES = {"collisions": (TRANSPARENT, UNSEEN), "stuck": (DEAD_END, OSCILLATION)}
 _NAMES = {"collisions": "collision", "stuck": "stuck segment", "passages": "passage"}
 _LESSON_MODELS = {"collisions": "CollisionLesson", "stuck": "StuckLesson"}
+_CUTS = {"subtask": "the subtask switch", "stagnation": "stagnation (no new ground)",
+         "oscillation": "oscillation", "end": "the end of the episode"}
 
 
 class Lesson(Answer):
@@ -115,7 +117,7 @@ class LLMGlobalReflector:
                  incidents: Sequence[Experience]) -> list[Message]:
         """The post-mortem prompt (public so that tests and tools can read it)."""
         segments = [
-            f"t={s.start}..{s.end - 1}, subtask {s.subtask}, ended by {s.cut}"
+            f"t={s.start}..{s.end - 1}, subtask {s.subtask}, ended by {_CUTS[s.cut]}"
             + (f", collisions at t={', '.join(map(str, s.collisions))}" if s.collisions else "")
             for s in self.fallback.segment(history)]
         lines = []
