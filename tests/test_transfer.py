@@ -99,3 +99,13 @@ def test_transfer_command_json_last_line(tmp_path, capsys, monkeypatch) -> None:
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(last) == {"warm", "cold"}
     assert set(last["warm"]) == set(last["cold"]) >= {"SR", "NL", "MRA", "hit_rate", "EDR"}
+
+
+def test_transfer_with_no_test_episodes_only_builds_the_bank(tmp_path, capsys,
+                                                             monkeypatch) -> None:
+    monkeypatch.setenv("MACONAV_ENCODER", "hashing")
+    code = main(["transfer", "--suite", "hazard-glass", "--warmup", "1", "--test", "0",
+                 "--bank", str(tmp_path / "bank")])
+    assert code == 0
+    assert "collisions/episode —" in capsys.readouterr().out
+    assert (tmp_path / "bank" / "manifest.json").exists()

@@ -159,7 +159,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     for name in ("warm", "cold"):
         m = result[name]
         print(f"{name}: MRA {_pct(m.MRA)}  hit rate {_pct(m.hit_rate)}  "
-              f"collisions/episode {m.collisions:.2f}  EDR {_pct(m.EDR)}  RA {_pct(m.RA)}")
+              f"collisions/episode {_num(m.collisions)}  EDR {_pct(m.EDR)}  RA {_pct(m.RA)}")
     if args.json:
         print(json.dumps({name: metrics_record(config, result[name])
                           for name in ("warm", "cold")}))
@@ -168,6 +168,10 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
 def _pct(value: float | None) -> str:
     return "—" if value is None else f"{100 * value:.1f}%"
+
+
+def _num(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
 
 
 def _cmd_suites(args: argparse.Namespace) -> int:

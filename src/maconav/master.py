@@ -29,7 +29,7 @@ from maconav.agents.protocols import (
     Observer,
     Planner,
 )
-from maconav.agents.reflection import cell_features, situation
+from maconav.agents.reflection import ahead_of, cell_features, situation
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
@@ -105,7 +105,7 @@ class EpisodeState:
     proposal: ActionProposal | None = None
     outcome: ActionOutcome | None = None
     reflections: list[ReflectionEvent] = field(default_factory=list)
-    assessed: set[tuple[int, int]] = field(default_factory=set)
+    assessed: set[tuple[tuple[int, int], str]] = field(default_factory=set)
     actions: int = 0
     trace: list[TraceEvent] = field(default_factory=list)
     reason: str = ""
@@ -240,6 +240,10 @@ class Master:
             if check.flagged:
                 state.reflections.append(ReflectionEvent(
                     t=t, kind="veto", flagged=True, action=proposal.action, detail=check.detail))
+                if risk is not None and check.experience_id is not None:
+                    # a memory veto: the executor re-plans with the risk priced in
+                    self.executor.note_risk(*ahead_of(description.pose, self.executor.map.step),
+                                            risk.probability)
                 proposal = self.executor.alternative(subtask, description, history, proposal)
                 state.reflections.append(ReflectionEvent(
                     t=t, kind="alternative", flagged=False, action=proposal.action,
@@ -263,15 +267,16 @@ class Master:
         return Transition(Phase.EVALUATION, "executor", summary)
 
     def _assess_cues(self, state: EpisodeState, description: SceneDescription, t: int) -> None:
-        """Proactive risk: each newly seen floor cue is matched against stored failures;
-        a match makes the executor plan around that cell (at a cost, not a ban)."""
+        """Proactive risk: each floor cue is matched against stored failures whenever its
+        features change (a far "glare ahead" becomes "glare ahead, doorway" up close); a
+        match makes the executor price that cell's risk (a cost, not a ban)."""
         step = self.executor.map.step
         for cue in description.cues:
             cell = (round(cue.x / step), round(cue.y / step))
-            if cell in state.assessed:
-                continue
-            state.assessed.add(cell)
             features = cell_features((cue.x, cue.y), description, step)
+            if (cell, features) in state.assessed:
+                continue
+            state.assessed.add((cell, features))
             alert = self._retrieve(state, features, t, None, (cue.x, cue.y))
             if alert is not None:
                 self.executor.note_risk(cue.x, cue.y, alert.probability)

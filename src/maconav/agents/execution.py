@@ -36,6 +36,21 @@ _HEADING_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
 State = tuple[int, int]  # (vertex, heading index)
 _MAX_EVIDENCE = 3
+_MAX_RISK = 0.95  # a vetoed edge, when it must be crossed, costs like this probability
+
+
+def probe_cost(p_blocked: float, reached_after: float) -> float:
+    """Expected extra actions of trying an edge that is blocked with ``p_blocked``,
+    reached after ``reached_after`` actions: if it is blocked, the way there and back is
+    wasted (and the detour is paid either way). Against a detour ``d_safe``, the try is
+    worth it iff ``d_risky + 2·p/(1−p)·reached_after < d_safe``, the break-even of
+    ``(1−p)·d_risky + p·(2·reached_after + d_safe)`` against ``d_safe``.
+
+    >>> probe_cost(0.5, 3), probe_cost(0.0, 3)
+    (6.0, 0.0)
+    """
+    p = min(p_blocked, _MAX_RISK)
+    return 2 * p / (1 - p) * max(reached_after, 1.0)
 
 
 class MapExecutor:
@@ -48,21 +63,22 @@ class MapExecutor:
         gain_weight: float = 0.5,
         commitment: float = 4.0,
         patience: int = 4,
-        risk_penalty: int = 8,
     ) -> None:
         """``gain_*`` weigh a frontier by the unknown region behind it (in actions per cell,
         capped); ``commitment`` is the bonus, in actions, for keeping the last frontier;
-        ``patience`` is how many times the robot turns to look again before it gives up;
-        ``risk_penalty`` is the extra cost, in actions, of an edge memory marked risky."""
+        ``patience`` is how many times the robot turns to look again before it gives up.
+        Edges that memory or a veto marked risky cost their expected probe (see
+        :func:`probe_cost`)."""
         self.step = step
         self.gain_cap = gain_cap
         self.gain_weight = gain_weight
         self.commitment = commitment
         self.patience = patience
-        self.risk_penalty = risk_penalty
         self._looks = 0
         self._explore_goal: int | None = None
-        self._risky: dict[tuple[int, int], int] = {}
+        # (from, into) → P(the cell "into" is blocked); directed, so that leaving a
+        # suspect cell costs nothing once the robot is in it
+        self._risky: dict[tuple[int, int], float] = {}
         self._evidence: dict[tuple[int, str, str | None], int] = {}
         self.map = GeoTopoMap(step)
 
@@ -151,24 +167,31 @@ class MapExecutor:
         history: Sequence[StepRecord],
         vetoed: ActionProposal,
     ) -> ActionProposal:
-        """Micro-planning: a vetoed MoveForward makes its edge risky (``risk_penalty`` extra
-        actions in planning); then plan again without the vetoed action."""
+        """Micro-planning. A MoveForward vetoed over a risk that memory priced
+        (``note_risk``) is re-planned with that price: the same move may come back, now
+        with ``risk_accepted``. Any other vetoed MoveForward makes its edge a wall unless
+        nothing else is reachable. Either way the plan is made again, the unpriced veto
+        without the vetoed action."""
+        forbidden: Action | None = vetoed.action
         if vetoed.action is Action.MOVE_FORWARD:
             here, heading = self._state(description.pose)
             ahead = self._ahead(here, heading)
             if ahead is not None:
-                self._risky[(min(here, ahead), max(here, ahead))] = self.risk_penalty
-        return self._plan(subtask, description.pose, forbidden=vetoed.action)
+                edge = (here, ahead)
+                if self._risky.get(edge, 1.0) < 1.0:
+                    forbidden = None
+                else:
+                    self._risky[edge] = 1.0
+        return self._plan(subtask, description.pose, forbidden=forbidden)
 
     def note_risk(self, x: float, y: float, probability: float = 1.0) -> None:
-        """Memory says the cell at (x, y) resembles past failures with this probability:
-        every edge into it costs ``probability × risk_penalty`` extra actions."""
+        """Memory says the cell at (x, y) is blocked with this probability: every edge
+        into it costs the expected probe (:func:`probe_cost`)."""
         v = self.map.vertex_at(x, y)
         i, j = self.map.lattice(v)
-        penalty = round(probability * self.risk_penalty)
         for di, dj in _HEADING_VEC:
             u = self.map.vertex_at((i + di) * self.step, (j + dj) * self.step)
-            self._risky[(min(u, v), max(u, v))] = penalty
+            self._risky[(u, v)] = max(self._risky.get((u, v), 0.0), probability)
 
     def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
         proposal = self._plan_once(subtask, pose, forbidden)
@@ -185,8 +208,16 @@ class MapExecutor:
 
     def _plan_once(self, subtask: Subtask, pose: Pose, forbidden: Action | None
                    ) -> ActionProposal:
+        """Vetoed edges are walls unless nothing at all is reachable without them."""
+        proposal = self._plan_pass(subtask, pose, forbidden, certain=False)
+        if proposal.action is Action.STOP and any(p >= 1 for p in self._risky.values()):
+            proposal = self._plan_pass(subtask, pose, forbidden, certain=True)
+        return proposal
+
+    def _plan_pass(self, subtask: Subtask, pose: Pose, forbidden: Action | None,
+                   certain: bool) -> ActionProposal:
         start = self._state(pose)
-        dist, parent = self._search(start, forbidden)
+        dist, parent = self._search(start, forbidden, certain)
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
         if start in goals:
@@ -225,8 +256,7 @@ class MapExecutor:
         accepted = False
         if action is Action.MOVE_FORWARD:
             ahead = self._ahead(*start)
-            accepted = ahead is not None and (min(start[0], ahead), max(start[0], ahead)) \
-                in self._risky
+            accepted = ahead is not None and (start[0], ahead) in self._risky
         return ActionProposal(action=action, target_vertex=goal[0], expected=expected,
                               reason=f"{why} (vertex v{goal[0]})" + (
                                   "; through a risky cell, no cheaper way" if accepted else ""),
@@ -282,7 +312,10 @@ class MapExecutor:
         di, dj = _HEADING_VEC[heading]
         return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
 
-    def _moves(self, state: State) -> Iterable[tuple[State, Action, int]]:
+    def _moves(self, state: State, cost: float = 0.0, certain: bool = True
+               ) -> Iterable[tuple[State, Action, float]]:
+        """Successor states; a risky MoveForward reached after ``cost`` actions costs its
+        expected probe on top; vetoed (P = 1) edges only when ``certain``."""
         v, h = state
         yield (v, (h + 1) % 4), Action.TURN_LEFT, 1
         yield (v, (h - 1) % 4), Action.TURN_RIGHT, 1
@@ -290,15 +323,19 @@ class MapExecutor:
         di, dj = _HEADING_VEC[h]
         for u in self.map.neighbors(v):
             if self.map.lattice(u) == (i + di, j + dj):
-                yield (u, h), Action.MOVE_FORWARD, 1 + self._risky.get((min(u, v), max(u, v)),
-                                                                        0)
+                p = self._risky.get((v, u))
+                if p is None:
+                    yield (u, h), Action.MOVE_FORWARD, 1
+                elif p < 1 or certain:
+                    yield (u, h), Action.MOVE_FORWARD, 1 + probe_cost(p, cost)
 
     def _search(
-        self, start: State, forbidden: Action | None = None
-    ) -> tuple[dict[State, int], dict[State, tuple[State, Action]]]:
+        self, start: State, forbidden: Action | None = None, certain: bool = True
+    ) -> tuple[dict[State, float], dict[State, tuple[State, Action]]]:
         """Cheapest action sequences over (vertex, heading): a BFS, or Dijkstra once risky
-        edges carry penalties. ``forbidden`` is excluded as the first action."""
-        dist = {start: 0}
+        edges carry expected probe costs. ``forbidden`` is excluded as the first action;
+        vetoed edges are crossed only when ``certain``."""
+        dist: dict[State, float] = {start: 0}
         parent: dict[State, tuple[State, Action]] = {}
         if not self._risky:
             queue = deque([start])
@@ -318,7 +355,7 @@ class MapExecutor:
             if state in done:
                 continue
             done.add(state)
-            for nxt, action, step_cost in self._moves(state):
+            for nxt, action, step_cost in self._moves(state, cost, certain):
                 if state == start and action is forbidden:
                     continue
                 if cost + step_cost < dist.get(nxt, math.inf):

@@ -38,6 +38,7 @@ from maconav.types import (
     Experience,
     Model,
     OutcomeStatus,
+    Pose,
     ReflectionEvent,
     RiskAlert,
     SceneDescription,
@@ -62,9 +63,12 @@ def situation(proposal: ActionProposal, description: SceneDescription,
     """
     if proposal.action is not Action.MOVE_FORWARD:
         return None
-    pose = description.pose
-    ahead = (pose.x + step * math.cos(pose.theta), pose.y + step * math.sin(pose.theta))
-    return cell_features(ahead, description, step)
+    return cell_features(ahead_of(description.pose, step), description, step)
+
+
+def ahead_of(pose: Pose, step: float = 1.0) -> tuple[float, float]:
+    """The point one step ahead of ``pose``: the cell a MoveForward would enter."""
+    return pose.x + step * math.cos(pose.theta), pose.y + step * math.sin(pose.theta)
 
 
 def cell_features(cell: tuple[float, float], description: SceneDescription,
