@@ -15,9 +15,11 @@ from maconav.eval.metrics import SuiteMetrics
 from maconav.eval.runner import EpisodeResult, RunManifest
 from maconav.types import TraceEvent
 
-# the keys, plus hit_rate and collisions (the reflection issue's figures)
+# the keys, plus hit_rate and collisions (the reflection issue's figures) and the
+# LLM issue's token totals and cost
 METRIC_KEYS = {"suite", "episodes", "seed_offset", "NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR",
-               "RA", "RSR", "MRA", "hit_rate", "collisions", "llm_calls_per_step", "wall_s"}
+               "RA", "RSR", "MRA", "hit_rate", "collisions", "llm_calls_per_step",
+               "prompt_tokens", "completion_tokens", "cost_usd", "wall_s"}
 TRACE_LINE = re.compile(r"t=\s*(\d+)\s+(\w+) → (\w+)\s+\[(\w+)\] ")
 SECRETS = {"OPENAI_API_KEY": "sk-test-secret", "ANTHROPIC_API_KEY": "sk-ant-test-secret-42",
            "HF_TOKEN": "hf_testsecrettoken"}
@@ -123,6 +125,7 @@ def test_eval_json_last_line(tmp_path, capsys) -> None:
         assert data[key] is None or 0.0 <= data[key] <= 1.0, key
     assert data["NL"] > 0 and data["NE"] >= 0 and data["wall_s"] >= 0
     assert data["llm_calls_per_step"] == 0
+    assert (data["prompt_tokens"], data["completion_tokens"], data["cost_usd"]) == (0, 0, 0)
     # the table comes first, and the same numbers are in summary.json
     assert "SR %" in stdout and "chain-3 (full)" in stdout
     summary = json.loads((out / "summary.json").read_text())

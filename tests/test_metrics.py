@@ -171,8 +171,9 @@ def test_suite_means() -> None:
 
 def test_empty_suite() -> None:
     s = suite_metrics([])
-    assert s.episodes == 0
-    assert all(v is None for k, v in s.model_dump().items() if k != "episodes")
+    totals = {"prompt_tokens", "completion_tokens", "cost_usd"}
+    assert s.episodes == 0 and all(getattr(s, k) == 0 for k in totals)
+    assert all(v is None for k, v in s.model_dump().items() if k not in {"episodes", *totals})
 
 
 def test_reflection_ratios() -> None:

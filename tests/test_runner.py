@@ -44,9 +44,9 @@ def counted(monkeypatch) -> list[int]:
     calls: list[int] = []
     real = runner.run_episode
 
-    def counting(config, index, on_event=None):
+    def counting(config, index, on_event=None, **options):
         calls.append(index)
-        return real(config, index, on_event=on_event)
+        return real(config, index, on_event=on_event, **options)
 
     monkeypatch.setattr(runner, "run_episode", counting)
     return calls

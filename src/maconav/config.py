@@ -1,9 +1,11 @@
 """Run configuration: a pydantic model, read from a TOML file, with environment overrides.
 
-A TOML file holds the same fields as ``RunConfig`` (tables for ``master`` and
-``executor``). Environment variables ``MACONAV_<FIELD>`` override top-level
-fields, and ``MACONAV_<TABLE>__<FIELD>`` fields of a table, e.g.
-``MACONAV_MASTER__MAX_STEPS_PER_SUBTASK=200``.
+A TOML file holds the same fields as ``RunConfig`` (tables for ``master``,
+``executor`` and ``llm``, with per-role ``[llm.roles.<role>]`` tables).
+Environment variables ``MACONAV_<FIELD>`` override top-level fields, and
+``MACONAV_<TABLE>__<FIELD>`` fields of a table, e.g.
+``MACONAV_MASTER__MAX_STEPS_PER_SUBTASK=200`` or ``MACONAV_LLM__MODEL=qwen``.
+``MACONAV_API_KEY`` and ``MACONAV_ALLOW_NETWORK`` are not config fields.
 
 >>> load_config(None, environ={"MACONAV_SUITE": "chain-5"}).suite
 'chain-5'
@@ -15,9 +17,9 @@ import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import Field, ValidationError
+from pydantic import Field, SecretStr, ValidationError
 
 from maconav.master import MasterConfig
 from maconav.types import Model
@@ -28,6 +30,8 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 ENV_PREFIX = "MACONAV_"
+#: ``MACONAV_*`` variables that are not config fields.
+_NOT_FIELDS = {"CONFIG", "API_KEY", "ALLOW_NETWORK"}
 
 
 class ConfigError(ValueError):
@@ -39,7 +43,56 @@ class ExecutorConfig(Model):
     gain_weight: float = Field(default=0.5, ge=0)
     commitment: float = Field(default=4.0, ge=0)
     patience: int = Field(default=4, ge=0)
-    risk_penalty: int = Field(default=8, ge=0)
+
+
+StructuredMode = Literal["json_schema", "json_object_schema", "tools", "prompt"]
+LLMRole = Literal["planner", "observer", "executor", "global_reflector"]
+
+
+class RoleLLMConfig(Model):
+    """Per-role overrides of the ``[llm]`` table (``[llm.roles.observer]``, …)."""
+
+    base_url: str | None = None
+    model: str | None = None
+    structured_mode: StructuredMode | None = None
+    timeout: float | None = Field(default=None, gt=0)
+    enabled: bool = Field(default=True, description="false keeps this role rule-based")
+
+
+class LLMConfig(Model):
+    """Which model server drives which role; ``base_url`` None = no LLM at all.
+
+    The API key is read from ``api_key`` (never written to run manifests, traces or
+    cassettes), else ``$MACONAV_API_KEY``, else ``$OPENAI_API_KEY``.
+    """
+
+    base_url: str | None = Field(default=None, description="an OpenAI-compatible /v1 root")
+    model: str = "default"
+    structured_mode: StructuredMode = "json_schema"
+    timeout: float = Field(default=60.0, gt=0, description="read timeout per request, s")
+    api_key: SecretStr | None = Field(default=None, exclude=True)
+    roles: dict[LLMRole, RoleLLMConfig] = Field(
+        default_factory=dict, description="per-role overrides; unlisted roles use the table")
+    schedule: Literal["paper", "economy"] = "paper"
+    max_reasks: int = Field(default=2, ge=0)
+    vision: bool = Field(default=False, description="send the observer the camera images")
+    max_images: int | None = Field(default=4, ge=1)
+    temperature: float = Field(default=0.0, ge=0)
+    max_tokens: int = Field(default=512, gt=0)
+    cassette: Path | None = Field(default=None, description="JSONL record/replay file")
+    cassette_mode: Literal["record", "replay", "auto"] = "auto"
+    prices: Path | None = Field(default=None, description="JSON/TOML price table")
+    spend_cap_usd: float | None = Field(default=None, ge=0)
+
+    def role(self, name: LLMRole) -> RoleLLMConfig | None:
+        """The effective settings of one role, or None when it stays rule-based."""
+        own = self.roles.get(name, RoleLLMConfig())
+        base_url = own.base_url or self.base_url
+        if not own.enabled or base_url is None:
+            return None
+        return RoleLLMConfig(base_url=base_url, model=own.model or self.model,
+                             structured_mode=own.structured_mode or self.structured_mode,
+                             timeout=own.timeout or self.timeout)
 
 
 class RunConfig(Model):
@@ -55,12 +108,13 @@ class RunConfig(Model):
     tau_risk: float = Field(default=0.8, ge=-1, le=1, description="risk alert threshold")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
+    llm: LLMConfig = Field(default_factory=LLMConfig)
 
 
 def _env_overrides(environ: Mapping[str, str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in environ.items():
-        if not key.startswith(ENV_PREFIX) or key == ENV_PREFIX + "CONFIG":
+        if not key.startswith(ENV_PREFIX) or key[len(ENV_PREFIX):] in _NOT_FIELDS:
             continue
         path = key[len(ENV_PREFIX):].lower().split("__")
         target = out

@@ -30,6 +30,7 @@ from maconav.agents.protocols import (
     Planner,
 )
 from maconav.agents.reflection import ahead_of, cell_features, situation
+from maconav.llm.accounting import CallLedger
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
@@ -46,6 +47,7 @@ from maconav.types import (
     StepRecord,
     Subtask,
     TraceEvent,
+    Usage,
 )
 
 T = TypeVar("T")
@@ -133,7 +135,10 @@ class Master:
         local: LocalReflector | None = None,
         global_reflector: GlobalReflector | None = None,
         config: MasterConfig | None = None,
+        ledger: CallLedger | None = None,
     ) -> None:
+        """``ledger`` is where LLM-driven agents book their calls; the Master keeps its
+        step current, so every call is charged to the step that made it."""
         self.planner = planner
         self.observer = observer
         self.executor = executor
@@ -141,6 +146,7 @@ class Master:
         self.local = local
         self.global_reflector = global_reflector
         self.config = config or MasterConfig()
+        self.ledger = ledger
         self.handlers: dict[Phase, Callable[[Robot, EpisodeState], Transition]] = {
             Phase.PLANNING: self._planning,
             Phase.PERCEPTION: self._perception,
@@ -158,11 +164,14 @@ class Master:
         ``run_episode`` to get it directly.
         """
         state = EpisodeState(instruction=instruction)
+        first_call = len(self.ledger.records) if self.ledger is not None else 0
         self.memory.reset(instruction)
         self.executor.reset(robot.pose())
         phase = Phase.PLANNING
         while phase not in TERMINAL:
             started = time.perf_counter()
+            if self.ledger is not None:
+                self.ledger.step = state.actions
             step = self.handlers[phase](robot, state)
             if step.next not in TRANSITIONS[phase]:
                 raise RuntimeError(f"illegal transition {phase.value} → {step.next.value}")
@@ -172,16 +181,21 @@ class Master:
             state.wall_agents_s += time.perf_counter() - started
             yield event
             phase = step.next
-        state.wall_agents_s -= state.wall_env_s
+        state.wall_agents_s -= state.wall_env_s  # agents' time, their model calls included
+        if self.ledger is not None:
+            self.ledger.step = state.actions
         if self.global_reflector is not None:
             self.memory.store(self.global_reflector.review(
                 self.memory.history, instruction, phase.value))
+        calls = self.ledger.records[first_call:] if self.ledger is not None else []
+        usage = self.ledger.totals(calls) if self.ledger is not None else Usage()
         return EpisodeRecord(
             instruction=instruction, plan=state.plan, steps=list(self.memory.history),
             trace=state.trace,
             final_phase=phase.value, reason=state.reason, subtasks_done=state.done,
             view_turns=state.view_turns, wall_env_s=state.wall_env_s,
-            wall_agents_s=max(state.wall_agents_s, 0.0),
+            wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
+            wall_llm_s=usage.latency_s,
         )
 
     def run_episode(self, robot: Robot, instruction: str,

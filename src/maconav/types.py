@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from enum import Enum
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -341,12 +341,44 @@ class Experience(Model):
     a_corr: str
 
 
+CallStatus = Literal["ok", "reask", "fallback", "error", "cached"]
+
+
+class CallRecord(Model):
+    """One attempt at one model call (a re-ask is a second record with ``attempt`` 2)."""
+
+    role: str
+    model: str = ""
+    step: int = 0
+    attempt: int = 1
+    status: CallStatus = "ok"
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_s: float = 0.0
+    cost_usd: float = 0.0
+    error: str | None = Field(default=None, description="why it was re-asked or fell back")
+
+    @property
+    def is_call(self) -> bool:
+        """Did this record reach a model (cached results and fall-backs did not)?"""
+        return self.status in ("ok", "reask", "error")
+
+
 class Usage(Model):
-    """LLM cost accounting (filled by LLM backends; zero for rule-based agents)."""
+    """LLM cost accounting: totals over calls (zero for rule-based agents).
+
+    ``calls`` counts requests that reached a model; ``fallbacks`` are calls answered by
+    the rule-based agent instead, ``cached`` calls a schedule skipped.
+    """
 
     calls: int = 0
     prompt_tokens: int = 0
     completion_tokens: int = 0
+    latency_s: float = 0.0
+    cost_usd: float = 0.0
+    reasks: int = 0
+    fallbacks: int = 0
+    cached: int = 0
 
 
 # --------------------------------------------------------------------------- the loop
@@ -374,6 +406,7 @@ class EpisodeRecord(Model):
     subtasks_done: list[int]
     view_turns: int = 0
     usage: Usage = Field(default_factory=Usage)
+    calls: list[CallRecord] = Field(default_factory=list, description="LLM calls, in order")
     wall_env_s: float = 0.0
     wall_agents_s: float = 0.0
     wall_llm_s: float = 0.0

@@ -18,6 +18,7 @@ import heapq
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
 
 from maconav.map import CellStatus, GeoTopoMap
 from maconav.types import (
@@ -51,6 +52,16 @@ def probe_cost(p_blocked: float, reached_after: float) -> float:
     """
     p = min(p_blocked, _MAX_RISK)
     return 2 * p / (1 - p) * max(reached_after, 1.0)
+
+
+@dataclass(frozen=True)
+class Routes:
+    """Cheapest action sequences from ``start`` over (vertex, heading) states."""
+
+    start: State
+    cost: dict[State, float]
+    parent: dict[State, tuple[State, Action]]
+    goals: set[State] = field(default_factory=set)
 
 
 class MapExecutor:
@@ -192,6 +203,17 @@ class MapExecutor:
         for di, dj in _HEADING_VEC:
             u = self.map.vertex_at((i + di) * self.step, (j + dj) * self.step)
             self._risky[(u, v)] = max(self._risky.get((u, v), 0.0), probability)
+
+    def routes(self, subtask: Subtask, pose: Pose) -> Routes:
+        """The cheapest way from ``pose`` to every reachable state (vetoed edges left out),
+        and the states that face the subtask's target: what a model may choose among."""
+        start = self._state(pose)
+        dist, parent = self._search(start, certain=False)
+        return Routes(start=start, cost=dist, parent=parent, goals=self._goal_states(subtask))
+
+    def first_step(self, routes: Routes, goal: State, why: str) -> ActionProposal:
+        """The first action of the cheapest way to ``goal`` (a state in ``routes.cost``)."""
+        return self._first_step(routes.start, goal, routes.parent, why)
 
     def _plan(self, subtask: Subtask, pose: Pose, forbidden: Action | None) -> ActionProposal:
         proposal = self._plan_once(subtask, pose, forbidden)

@@ -115,7 +115,7 @@ class SemanticObserver:
             cues=cues,
             traversable=traversable,
             target=target,
-            relations=self._relations(target, landmarks),
+            relations=self.relations(target, landmarks),
         )
 
     @staticmethod
@@ -128,7 +128,7 @@ class SemanticObserver:
             return f"{count}; no {spec.phrase()} in view"
         return f"{count}; {target.phrase()} {target.distance:.1f} m away"
 
-    def _relations(self, target: Landmark | None, landmarks: list[Landmark]) -> list[str]:
+    def relations(self, target: Landmark | None, landmarks: list[Landmark]) -> list[str]:
         """Spatial relations of the target to its neighbours (within 1.5 δ)."""
         if target is None:
             return []

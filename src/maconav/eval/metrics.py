@@ -138,6 +138,9 @@ class EpisodeMetrics(Model):
     reflection: ReflectionCounts | None = Field(
         default=None, description="None when the run did not measure reflection")
     llm_calls: int = Field(default=0, ge=0)
+    prompt_tokens: int = Field(default=0, ge=0)
+    completion_tokens: int = Field(default=0, ge=0)
+    cost_usd: float = Field(default=0.0, ge=0)
     wall_s: float = Field(default=0.0, ge=0)
 
     @model_validator(mode="after")
@@ -166,6 +169,9 @@ class SuiteMetrics(Model):
     hit_rate: float | None
     collisions: float | None
     llm_calls_per_step: float | None
+    prompt_tokens: int
+    completion_tokens: int
+    cost_usd: float
     wall_s: float | None
 
 
@@ -175,6 +181,9 @@ def episode_metrics(
     reflection: ReflectionCounts | None = None,
     llm_calls: int = 0,
     wall_s: float = 0.0,
+    prompt_tokens: int = 0,
+    completion_tokens: int = 0,
+    cost_usd: float = 0.0,
 ) -> EpisodeMetrics:
     """All episode-level metrics of ``report``; ``radius`` is OS's r in metres."""
     return EpisodeMetrics(
@@ -188,6 +197,9 @@ def episode_metrics(
         collisions=collisions(report),
         reflection=reflection,
         llm_calls=llm_calls,
+        prompt_tokens=prompt_tokens,
+        completion_tokens=completion_tokens,
+        cost_usd=cost_usd,
         wall_s=wall_s,
     )
 
@@ -214,9 +226,10 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
     KPA = Σ reached / Σ key points (micro-average); EDR = Σ flagged / Σ NL;
     RA = Σ real flags / Σ flagged; RSR = Σ triggered subtasks completed / Σ triggered
     subtasks; MRA = Σ relevant top-1 retrievals / Σ retrievals;
-    llm_calls_per_step = Σ LLM calls / Σ NL; wall_s = Σ wall seconds.
-    Ratios with a zero denominator are None; everything but ``episodes`` is None
-    for an empty suite. The reflection metrics are None unless every episode
+    llm_calls_per_step = Σ LLM calls / Σ NL; prompt_tokens, completion_tokens and
+    cost_usd are totals over the suite; wall_s = Σ wall seconds.
+    Ratios with a zero denominator are None; everything but ``episodes`` and the
+    totals (0) is None for an empty suite. The reflection metrics are None unless every episode
     measured reflection.
     """
     es = list(episodes)
@@ -239,6 +252,9 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         hit_rate=_mean([float(r.cleared_retrievals > 0) for r in refl]) if measured else None,
         collisions=_mean([e.collisions for e in es]),
         llm_calls_per_step=_ratio([e.llm_calls for e in es], steps),
+        prompt_tokens=sum(e.prompt_tokens for e in es),
+        completion_tokens=sum(e.completion_tokens for e in es),
+        cost_usd=sum(e.cost_usd for e in es),
         wall_s=sum(e.wall_s for e in es) if es else None,
     )
 

@@ -6,7 +6,6 @@ backends: never secrets), ``episodes.jsonl`` (one flushed line per episode),
 Re-running into the same directory with the same config skips finished episodes.
 
 >>> from maconav.config import RunConfig
-from maconav.experience import ExperienceBank
 >>> result = run_episode(RunConfig(suite="chain-3"), index=0)
 >>> result.metrics.success, result.metrics.NL >= result.oracle_actions
 (True, True)
@@ -19,6 +18,7 @@ import platform
 import subprocess
 import time
 from collections.abc import Callable
+from contextlib import closing
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -27,12 +27,13 @@ from pydantic import Field
 
 from maconav.config import RunConfig
 from maconav.eval.ablations import get_ablation
+from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
-from maconav.types import Model, TraceEvent
+from maconav.types import CallRecord, Model, TraceEvent, Usage
 
 
 class RunError(RuntimeError):
@@ -62,11 +63,14 @@ class EpisodeResult(Model):
     view_turns: int
     metrics: EpisodeMetrics
     timing: Timing
+    llm: dict[str, Usage] = Field(default_factory=dict, description="LLM use by role")
 
     def deterministic(self) -> dict[str, object]:
         """Everything but the timings: equal across reruns of the same config and seed."""
         data = self.model_dump(mode="json", exclude={"timing"})
         data["metrics"].pop("wall_s", None)
+        for usage in data["llm"].values():
+            usage.pop("latency_s", None)
         return data
 
 
@@ -91,18 +95,29 @@ def run_episode(
     on_event: Callable[[TraceEvent], None] | None = None,
     bank: ExperienceBank | None = None,
     writable: bool = True,
+    runtime: LLMRuntime | None = None,
+    on_calls: Callable[[list[CallRecord]], None] | None = None,
 ) -> EpisodeResult:
     """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it.
 
     ``bank`` carries experience across episodes (a fresh empty bank otherwise);
-    ``writable=False`` keeps this episode's post-mortem out of it.
+    ``writable=False`` keeps this episode's post-mortem out of it. ``runtime`` holds
+    the run's LLM backends (built from ``config.llm`` for this episode alone if None);
+    ``on_calls`` receives the episode's LLM call records.
     """
+    if runtime is None:
+        own = llm_runtime(config.llm)
+        if own is not None:
+            with closing(own):
+                return run_episode(config, index, on_event, bank, writable, own, on_calls)
     suite = get_suite(config.suite)
     seed = config.seed_offset + index
     master = get_ablation(config.ablation).build(config, suite.cell_size, bank=bank,
                                                  writable=writable)
+    if runtime is not None:
+        runtime.install(master)
     started = time.perf_counter()
-    with suite.make_robot(seed) as robot:
+    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
@@ -110,8 +125,13 @@ def run_episode(
         report = judge.report()
         reflection = reflection_counts(record, judge)
     total = time.perf_counter() - started
+    usage = record.usage
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
-                              llm_calls=record.usage.calls, reflection=reflection)
+                              llm_calls=usage.calls, prompt_tokens=usage.prompt_tokens,
+                              completion_tokens=usage.completion_tokens,
+                              cost_usd=usage.cost_usd, reflection=reflection)
+    if on_calls is not None:
+        on_calls(record.calls)
     if metrics.success and metrics.NL < judge.oracle_actions:
         raise OracleViolation(f"seed {seed}: success in {metrics.NL} < L* = "
                               f"{judge.oracle_actions} actions")
@@ -121,6 +141,8 @@ def run_episode(
         final_phase=record.final_phase, reason=record.reason, actions=report.actions,
         oracle_actions=judge.oracle_actions, view_turns=record.view_turns, metrics=metrics,
         timing=Timing(env_s=record.wall_env_s, agents_s=record.wall_agents_s, total_s=total),
+        llm={role: runtime.ledger.totals([c for c in record.calls if c.role == role])
+             for role in sorted({c.role for c in record.calls})} if runtime else {},
     )
 
 
@@ -153,7 +175,8 @@ def default_run_dir(config: RunConfig, root: str | Path = "runs") -> Path:
 class RunWriter:
     """Owns a run directory: manifest, flushed episode lines, traces, summary."""
 
-    def __init__(self, out: Path, config: RunConfig) -> None:
+    def __init__(self, out: Path, config: RunConfig,
+                 llm_backends: dict[str, str] | None = None) -> None:
         self.out = out
         self.config = config
         self.episodes_path = out / "episodes.jsonl"
@@ -171,7 +194,7 @@ class RunWriter:
                 run_id=out.name, created=datetime.now(timezone.utc).isoformat(), config=config,
                 seeds=get_suite(config.suite).seeds(config.episodes, config.seed_offset),
                 versions=_versions(), git_sha=_git_sha(),
-                backends=get_ablation(config.ablation).backends,
+                backends={**get_ablation(config.ablation).backends, **(llm_backends or {})},
             )
             manifest_path.write_text(manifest.model_dump_json(indent=2))
 
@@ -201,6 +224,10 @@ class RunWriter:
     def trace_file(self, index: int) -> Path:
         return self.out / "traces" / f"episode-{index:05d}.jsonl"
 
+    def calls_file(self, index: int) -> Path:
+        """The episode's LLM call records, one per line (absent without LLM calls)."""
+        return self.out / "traces" / f"episode-{index:05d}.calls.jsonl"
+
     def append(self, result: EpisodeResult) -> None:
         with self.episodes_path.open("a", encoding="utf-8") as fh:
             fh.write(result.model_dump_json() + "\n")
@@ -219,38 +246,56 @@ def run_suite(
     """Run ``config.episodes`` episodes (resuming into ``out`` if given) and aggregate."""
     get_suite(config.suite)  # fail fast on a bad name, before any file is written
     get_ablation(config.ablation)
-    writer = RunWriter(out, config) if out is not None else None
-    done = writer.finished() if writer else {}
-    results = []
-    for index in range(config.episodes):
-        if index in done:
-            result = done[index]
-        else:
-            trace: list[TraceEvent] = []
-
-            def collect(event: TraceEvent, index: int = index, trace: list = trace) -> None:
-                trace.append(event)
-                if on_event is not None:
-                    on_event(index, event)
-
-            result = run_episode(config, index, on_event=collect)
-            if writer is not None:
-                writer.trace_file(index).write_text(
-                    "".join(e.model_dump_json() + "\n" for e in trace))
-                writer.append(result)
-        results.append(result)
-        if progress is not None:
-            progress(result)
+    runtime = llm_runtime(config.llm)
+    try:
+        writer = RunWriter(out, config, runtime.describe() if runtime else None) \
+            if out is not None else None
+        done = writer.finished() if writer else {}
+        results = []
+        for index in range(config.episodes):
+            if index in done:
+                result = done[index]
+            else:
+                result = _run_and_write(config, index, writer, runtime, on_event)
+            results.append(result)
+            if progress is not None:
+                progress(result)
+    finally:
+        if runtime is not None:
+            runtime.close()
     metrics = suite_metrics([r.metrics for r in results])
     if writer is not None:
         writer.summary(metrics)
     return metrics, results
 
 
+def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
+                   runtime: LLMRuntime | None,
+                   on_event: Callable[[int, TraceEvent], None] | None) -> EpisodeResult:
+    trace: list[TraceEvent] = []
+    calls: list[CallRecord] = []
+
+    def collect(event: TraceEvent) -> None:
+        trace.append(event)
+        if on_event is not None:
+            on_event(index, event)
+
+    result = run_episode(config, index, on_event=collect, runtime=runtime,
+                         on_calls=calls.extend)
+    if writer is not None:
+        writer.trace_file(index).write_text("".join(e.model_dump_json() + "\n" for e in trace))
+        if calls:
+            writer.calls_file(index).write_text(
+                "".join(c.model_dump_json() + "\n" for c in calls))
+        writer.append(result)
+    return result
+
+
 def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object]:
     """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
-            "collisions", "llm_calls_per_step", "wall_s"]
+            "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
+            "cost_usd", "wall_s"]
     data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()

@@ -17,48 +17,13 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from maconav.llm.errors import BudgetExceededError
+from maconav.types import CallRecord, CallStatus, Usage
 
-CallStatus = Literal["ok", "reask", "fallback", "error", "cached"]
-
-
-class CallRecord(BaseModel):
-    """One attempt at one call (a re-ask is a second record with ``attempt`` 2)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    role: str
-    model: str = ""
-    step: int = 0
-    attempt: int = 1
-    status: CallStatus = "ok"
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    latency_s: float = 0.0
-    cost_usd: float = 0.0
-    error: str | None = Field(default=None, description="why it was re-asked or fell back")
-
-    @property
-    def is_call(self) -> bool:
-        """Did this record reach a model (cached results and fall-backs did not)?"""
-        return self.status in ("ok", "reask", "error")
-
-
-class RoleTotals(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    calls: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    latency_s: float = 0.0
-    cost_usd: float = 0.0
-    reasks: int = 0
-    fallbacks: int = 0
-    cached: int = 0
+__all__ = ["CallLedger", "CallRecord", "CallStatus", "ModelPrice", "PriceTable", "Usage"]
 
 
 class ModelPrice(BaseModel):
@@ -119,8 +84,8 @@ class CallLedger:
     def spent(self) -> float:
         return sum(r.cost_usd for r in self.records)
 
-    def totals(self, records: Iterable[CallRecord] | None = None) -> RoleTotals:
-        total = RoleTotals()
+    def totals(self, records: Iterable[CallRecord] | None = None) -> Usage:
+        total = Usage()
         for r in self.records if records is None else records:
             if r.is_call:
                 total.calls += 1
@@ -133,10 +98,10 @@ class CallLedger:
             total.cached += r.status == "cached"
         return total
 
-    def by_role(self) -> Mapping[str, RoleTotals]:
+    def by_role(self) -> Mapping[str, Usage]:
         roles = sorted({r.role for r in self.records})
         return {role: self.totals(r for r in self.records if r.role == role) for role in roles}
 
-    def by_step(self) -> Mapping[int, RoleTotals]:
+    def by_step(self) -> Mapping[int, Usage]:
         steps = sorted({r.step for r in self.records})
         return {t: self.totals(r for r in self.records if r.step == t) for t in steps}

@@ -73,17 +73,14 @@ class Option:
 
 
 class _Routes:
-    """The map executor's search from one pose.
-
-    It uses the map executor's private planning methods, because MapExecutor has no
-    public "plan to this vertex" yet (the integration notes ask for one).
-    """
+    """The map executor's routes from one pose, as options a model can choose among."""
 
     def __init__(self, executor: MapExecutor, subtask: Subtask, pose: Pose) -> None:
         self.executor = executor
-        self.start: State = executor._state(pose)
-        self.dist, self.parent = executor._search(self.start)
-        self.goals: set[State] = executor._goal_states(subtask)
+        self.routes = executor.routes(subtask, pose)
+        self.start = self.routes.start
+        self.dist = self.routes.cost
+        self.goals = self.routes.goals
 
     def options(self) -> dict[int, Option]:
         """Every reachable option, by vertex: target stands first, then frontiers, each
@@ -102,7 +99,7 @@ class _Routes:
         return found
 
     def proposal(self, option: Option, why: str) -> ActionProposal:
-        return self.executor._first_step(self.start, option.goal, self.parent, why)
+        return self.executor.first_step(self.routes, option.goal, why)
 
 
 @dataclass(frozen=True)

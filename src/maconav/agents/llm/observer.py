@@ -119,7 +119,7 @@ class LLMObserver:
             "summary": answer.summary.strip() or base.summary, "landmarks": landmarks,
             "target": target,
             # the rule-based observer's relations, around the model's target
-            "relations": self.fallback._relations(target, landmarks),
+            "relations": self.fallback.relations(target, landmarks),
         })
 
 

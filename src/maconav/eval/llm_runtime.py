@@ -1,0 +1,122 @@
+"""The LLM side of a run: one backend per configured role, one call ledger, one cassette.
+
+Built once per run from ``RunConfig.llm`` and installed into every episode's
+Master, so HTTP connections, the cassette and the spending cap span the run.
+``base_url = "mirror"`` puts :class:`~maconav.agents.llm.mirror.MirrorBackend`
+behind every role: no server, the rule-based answers, real call counts.
+
+>>> from maconav.config import LLMConfig
+>>> runtime = llm_runtime(LLMConfig(base_url="mirror", schedule="economy"))
+>>> sorted(runtime.backends), runtime.describe()["executor"]
+(['executor', 'global_reflector', 'observer', 'planner'], 'llm mirror (mirror)')
+>>> llm_runtime(LLMConfig()) is None
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, get_args
+from urllib.parse import urlsplit, urlunsplit
+
+from maconav.agents.llm.mirror import MirrorBackend
+from maconav.agents.llm.stack import install_llm_agents
+from maconav.config import LLMConfig, LLMRole, StructuredMode
+from maconav.llm.accounting import CallLedger, PriceTable
+from maconav.llm.backend import LLMBackend
+from maconav.llm.cassette import CassetteBackend
+from maconav.llm.openai import OpenAICompatibleClient
+from maconav.llm.types import Decoding
+
+if TYPE_CHECKING:
+    from maconav.master import Master
+
+MIRROR = "mirror"
+
+
+@dataclass
+class LLMRuntime:
+    """Backends by role, the run's ledger, and the settings the agents need."""
+
+    config: LLMConfig
+    backends: dict[str, LLMBackend]
+    ledger: CallLedger
+    _clients: list[OpenAICompatibleClient] = field(default_factory=list)
+
+    def install(self, master: Master) -> None:
+        """Replace the Master's agents by LLM ones (its own become their fall-backs)."""
+        master.ledger = self.ledger
+        install_llm_agents(
+            master, self.backends, self.ledger, schedule=self.config.schedule,
+            max_reasks=self.config.max_reasks, vision=self.config.vision,
+            decoding=Decoding(temperature=self.config.temperature,
+                              max_tokens=self.config.max_tokens))
+
+    def describe(self) -> dict[str, str]:
+        """Role → "llm MODEL (SERVER)" for run manifests: no credentials, no query."""
+        out = {}
+        for role in self.backends:
+            settings = self.config.role(role)  # type: ignore[arg-type]
+            assert settings is not None and settings.base_url is not None
+            out[role] = f"llm {self.backends[role].model} ({public_url(settings.base_url)})"
+        return out
+
+    def close(self) -> None:
+        for client in self._clients:
+            client.close()
+
+
+def public_url(url: str) -> str:
+    """``url`` without user info, query or fragment (they may hold secrets).
+
+    >>> public_url("https://user:sk-1@api.example.com/v1?key=sk-2")
+    'https://api.example.com/v1'
+    """
+    if url == MIRROR:
+        return url
+    parts = urlsplit(url)
+    host = parts.hostname or ""
+    if parts.port is not None:
+        host += f":{parts.port}"
+    return urlunsplit((parts.scheme, host, parts.path, "", ""))
+
+
+def llm_runtime(config: LLMConfig) -> LLMRuntime | None:
+    """The runtime for ``config``, or None when no role has a model."""
+    roles = [role for role in get_args(LLMRole) if config.role(role) is not None]
+    if not roles:
+        return None
+    prices = PriceTable.load(config.prices) if config.prices is not None else None
+    ledger = CallLedger(prices=prices, spend_cap=config.spend_cap_usd)
+    runtime = LLMRuntime(config=config, backends={}, ledger=ledger)
+    api_key = config.api_key.get_secret_value() if config.api_key is not None else None
+    shared: dict[tuple[str, str, str, float], LLMBackend] = {}
+    for role in roles:
+        settings = config.role(role)
+        assert settings is not None and settings.base_url is not None
+        assert settings.model is not None and settings.structured_mode is not None
+        assert settings.timeout is not None
+        key = (settings.base_url, settings.model, settings.structured_mode, settings.timeout)
+        if key not in shared:
+            shared[key] = _backend(runtime, settings.base_url, settings.model,
+                                   settings.structured_mode, settings.timeout, api_key)
+        runtime.backends[role] = shared[key]
+    return runtime
+
+
+def _backend(runtime: LLMRuntime, base_url: str, model: str, mode: StructuredMode,
+             timeout: float, api_key: str | None) -> LLMBackend:
+    config = runtime.config
+    if config.cassette is not None and config.cassette_mode == "replay":
+        return CassetteBackend(None, config.cassette, "replay", model=model)
+    backend: LLMBackend
+    if base_url == MIRROR:
+        backend = MirrorBackend()
+    else:
+        client = OpenAICompatibleClient(base_url, model, api_key, structured_mode=mode,
+                                        timeout=timeout, max_images=config.max_images)
+        runtime._clients.append(client)
+        backend = client
+    if config.cassette is not None:
+        backend = CassetteBackend(backend, config.cassette, config.cassette_mode, model=model)
+    return backend
