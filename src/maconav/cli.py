@@ -14,9 +14,9 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
-from maconav.config import ConfigError, RunConfig, load_config
+from maconav.config import ConfigError, RunConfig, StructuredMode, load_config
 from maconav.eval.ablations import ABLATIONS, UnknownAblationError
 from maconav.eval.metrics import format_table
 from maconav.eval.runner import (
@@ -29,9 +29,20 @@ from maconav.eval.runner import (
 )
 from maconav.eval.transfer import transfer
 from maconav.experience import BankError
+from maconav.llm.errors import LLMError
 from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
-from maconav.types import TraceEvent
+from maconav.types import TraceEvent, Usage
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
+    return value
 
 
 def _non_negative(text: str) -> int:
@@ -58,6 +69,22 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--config", help="TOML run configuration (see docs/configuration)")
     common.add_argument("--out", type=Path, help="run directory (default runs/<run id>)")
     common.add_argument("--ablation", help=f"one of: {', '.join(sorted(ABLATIONS))}")
+    llm = common.add_argument_group("LLM backends (default: rule-based agents, no model)")
+    llm.add_argument("--llm", metavar="BASE_URL",
+                     help="an OpenAI-compatible /v1 root for every LLM role ('mirror': no "
+                          "server, the rule-based answers; counts calls); key from "
+                          "$MACONAV_API_KEY, else $OPENAI_API_KEY")
+    llm.add_argument("--model", help="model name sent to the server")
+    llm.add_argument("--structured-mode", choices=get_args(StructuredMode),
+                     help="how replies are constrained (default json_schema)")
+    llm.add_argument("--llm-timeout", type=_positive, metavar="SECONDS",
+                     help="read timeout per request (default 60)")
+    llm.add_argument("--llm-schedule", choices=("paper", "economy"),
+                     help="call every role every step (paper) or only when it can matter")
+    llm.add_argument("--cassette", type=Path, help="record/replay model calls in this JSONL")
+    llm.add_argument("--cassette-mode", choices=("record", "replay", "auto"))
+    llm.add_argument("--spend-cap", type=_positive, metavar="USD",
+                     help="stop calling models once this much is spent (needs a price table)")
 
     run = sub.add_parser("run", parents=[common], help="run one episode and print its trace")
     run.add_argument("--suite", help="suite name (default chain-3)")
@@ -85,9 +112,17 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
-    overrides = {k: v for k, v in flags.items() if v is not None}
+    overrides: dict[str, Any] = {k: v for k, v in flags.items() if v is not None}
     if args.ablation is not None:
         overrides["ablation"] = args.ablation
+    llm = {key: value for key, value in (
+        ("base_url", args.llm), ("model", args.model),
+        ("structured_mode", args.structured_mode), ("timeout", args.llm_timeout),
+        ("schedule", args.llm_schedule), ("cassette", args.cassette),
+        ("cassette_mode", args.cassette_mode), ("spend_cap_usd", args.spend_cap),
+    ) if value is not None}
+    if llm:
+        overrides["llm"] = llm
     config = load_config(args.config, overrides)
     get_suite(config.suite)
     if config.ablation not in ABLATIONS:
@@ -112,8 +147,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"NL {m.NL} (L* {result.oracle_actions})  NE {m.NE:.2f} m  "
           f"OSR {int(m.oracle_success)}  SPL {m.spl:.3f}  "
           f"KPA {m.key_points_reached}/{m.key_points}")
+    _print_usage(m.llm_calls, m.NL, results[0].llm)
     print(f"run directory: {out}")
     return 0
+
+
+def _print_usage(calls: int, steps: int, by_role: dict[str, Usage]) -> None:
+    """One line of LLM cost, when any role used a model."""
+    if not by_role:
+        return
+    total = Usage()
+    for usage in by_role.values():
+        for key, value in usage.model_dump().items():
+            setattr(total, key, getattr(total, key) + value)
+    print(f"LLM: {calls} calls ({calls / max(steps, 1):.2f}/step), {total.prompt_tokens} "
+          f"prompt + {total.completion_tokens} completion tokens, {total.reasks} re-asks, "
+          f"{total.fallbacks} fall-backs, {total.cached} skipped, ${total.cost_usd:.4f}")
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -132,11 +181,19 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         bars[0].set_postfix(success=result.metrics.success)
 
     try:
-        metrics, _ = run_suite(config, out, progress=progress)
+        metrics, results = run_suite(config, out, progress=progress)
     finally:
         for bar in bars:
             bar.close()
     print(format_table({f"{config.suite} ({config.ablation})": metrics}))
+    by_role: dict[str, Usage] = {}
+    for result in results:
+        for role, usage in result.llm.items():
+            merged = by_role.setdefault(role, Usage())
+            for key, value in usage.model_dump().items():
+                setattr(merged, key, getattr(merged, key) + value)
+    _print_usage(sum(r.metrics.llm_calls for r in results),
+                 sum(r.metrics.NL for r in results), by_role)
     print(f"run directory: {out}")
     if args.json:
         print(metrics_json(config, metrics))
@@ -198,7 +255,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
-            RunError, BankError) as exc:
+            RunError, BankError, LLMError) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -75,6 +75,8 @@ class LLMConfig(Model):
         default_factory=dict, description="per-role overrides; unlisted roles use the table")
     schedule: Literal["paper", "economy"] = "paper"
     max_reasks: int = Field(default=2, ge=0)
+    max_attempts: int = Field(default=4, ge=1, description="HTTP attempts per call")
+    retry_budget_s: float = Field(default=120.0, gt=0, description="time for one call's tries")
     vision: bool = Field(default=False, description="send the observer the camera images")
     max_images: int | None = Field(default=4, ge=1)
     temperature: float = Field(default=0.0, ge=0)

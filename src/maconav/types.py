@@ -356,6 +356,8 @@ class CallRecord(Model):
     completion_tokens: int = 0
     latency_s: float = 0.0
     cost_usd: float = 0.0
+    transport_attempts: int = Field(default=1, ge=0,
+                                    description="HTTP attempts (transport retries + 1)")
     error: str | None = Field(default=None, description="why it was re-asked or fell back")
 
     @property

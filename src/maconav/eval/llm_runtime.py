@@ -25,7 +25,7 @@ from maconav.config import LLMConfig, LLMRole, StructuredMode
 from maconav.llm.accounting import CallLedger, PriceTable
 from maconav.llm.backend import LLMBackend
 from maconav.llm.cassette import CassetteBackend
-from maconav.llm.openai import OpenAICompatibleClient
+from maconav.llm.openai import OpenAICompatibleClient, RetryPolicy
 from maconav.llm.types import Decoding
 
 if TYPE_CHECKING:
@@ -58,7 +58,8 @@ class LLMRuntime:
         for role in self.backends:
             settings = self.config.role(role)  # type: ignore[arg-type]
             assert settings is not None and settings.base_url is not None
-            out[role] = f"llm {self.backends[role].model} ({public_url(settings.base_url)})"
+            name = "global_reflection" if role == "global_reflector" else role
+            out[name] = f"llm {self.backends[role].model} ({public_url(settings.base_url)})"
         return out
 
     def close(self) -> None:
@@ -113,8 +114,11 @@ def _backend(runtime: LLMRuntime, base_url: str, model: str, mode: StructuredMod
     if base_url == MIRROR:
         backend = MirrorBackend()
     else:
-        client = OpenAICompatibleClient(base_url, model, api_key, structured_mode=mode,
-                                        timeout=timeout, max_images=config.max_images)
+        client = OpenAICompatibleClient(
+            base_url, model, api_key, structured_mode=mode, timeout=timeout,
+            max_images=config.max_images,
+            retry=RetryPolicy(max_attempts=config.max_attempts,
+                              time_budget_s=config.retry_budget_s))
         runtime._clients.append(client)
         backend = client
     if config.cassette is not None:

@@ -154,8 +154,9 @@ class OpenAICompatibleClient:
     def complete(self, request: ChatRequest) -> ChatReply:
         body = self._payload(request)
         start = self._clock()
-        data = self._send(body, start)
-        return self._reply(request, data, self._clock() - start)
+        data, attempts = self._send(body, start)
+        reply = self._reply(request, data, self._clock() - start)
+        return reply.model_copy(update={"attempts": attempts})
 
     # --- the request ------------------------------------------------------------------
 
@@ -197,8 +198,8 @@ class OpenAICompatibleClient:
 
     # --- the transport ----------------------------------------------------------------
 
-    def _send(self, body: dict[str, Any], start: float) -> Any:
-        """POST with retries; the reply's JSON, scrubbed of the key."""
+    def _send(self, body: dict[str, Any], start: float) -> tuple[Any, int]:
+        """POST with retries; the reply's JSON, scrubbed of the key, and the attempts."""
         policy = self.retry
 
         def over_budget(state: tenacity.RetryCallState) -> bool:
@@ -213,14 +214,15 @@ class OpenAICompatibleClient:
         try:
             for attempt in retrying:
                 with attempt:
-                    data = self._post(body, attempt.retry_state.attempt_number)
+                    attempts = attempt.retry_state.attempt_number
+                    data = self._post(body, attempts)
         except tenacity.RetryError as error:
             last = error.last_attempt
             cause = last.exception()
             assert isinstance(cause, _Retryable)  # nothing else is retried
             raise TransportError(f"{cause}; gave up after {last.attempt_number} attempt(s)",
                                  status=cause.status, attempts=last.attempt_number) from cause
-        return data
+        return data, attempts
 
     def _wait(self, state: tenacity.RetryCallState) -> float:
         policy = self.retry

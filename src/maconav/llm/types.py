@@ -128,4 +128,5 @@ class ChatReply(BaseModel, Generic[T]):
     latency_s: float = 0.0
     model: str = ""
     finish_reason: str | None = None
+    attempts: int = Field(default=1, ge=1, description="HTTP attempts, transport retries included")
     raw: dict[str, Any] | None = Field(default=None, description="the server's JSON, if any")

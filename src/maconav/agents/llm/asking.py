@@ -92,7 +92,8 @@ class Asker:
                 self._fall_back(attempt - 1, error)
                 return None
             except TransportError as error:
-                self._record(attempt, "error", started, error=error)
+                self._record(attempt, "error", started, error=error,
+                             transport_attempts=error.attempts)
                 self._fall_back(attempt, error)
                 return None
             except ReplyError as error:
@@ -129,14 +130,16 @@ class Asker:
         return (reply.parsed, "") if problem is None else (None, problem)
 
     def _record(self, attempt: int, status: CallStatus, started: float,
-                error: str | Exception | None = None, reply: ChatReply | None = None) -> None:
+                error: str | Exception | None = None, reply: ChatReply | None = None,
+                transport_attempts: int | None = None) -> None:
         latency = (reply.latency_s if reply else 0.0) or time.perf_counter() - started
         self.ledger.add(CallRecord(
             role=self.role, model=(reply.model if reply else "") or self.backend.model,
             step=self.ledger.step, attempt=attempt, status=status,
             prompt_tokens=reply.usage.prompt_tokens if reply else 0,
             completion_tokens=reply.usage.completion_tokens if reply else 0,
-            latency_s=latency, error=_describe(error) if error is not None else None))
+            latency_s=latency, error=_describe(error) if error is not None else None,
+            transport_attempts=transport_attempts or (reply.attempts if reply else 1)))
 
     def _fall_back(self, attempts: int, why: str | Exception) -> None:
         self.ledger.add(CallRecord(role=self.role, model=self.backend.model,
