@@ -149,9 +149,7 @@ def running_llama_server(model_path: Path, workdir: Path) -> Iterator[LlamaServe
     assert not _pid_alive(proc.pid), f"llama_cpp.server (pid {proc.pid}) is still alive"
 
 
-@pytest.fixture(scope="session")
-def llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LlamaServer]:
-    """The session's server on the seed-0 tiny model; skips if llama-cpp-python is absent."""
+def _require_packages() -> None:
     missing = _missing_packages()
     if missing:
         reason = (
@@ -162,7 +160,23 @@ def llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LlamaServ
             pytest.fail(f"{REQUIRE_ENV}=1 but {reason}", pytrace=False)
         pytest.skip(reason)
 
+
+@pytest.fixture(scope="session")
+def llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LlamaServer]:
+    """The session's server on the seed-0 tiny model; skips if llama-cpp-python is absent."""
+    _require_packages()
     tmp = tmp_path_factory.mktemp("llama_server")
     model_path = write_tiny_gguf(tmp / "tiny-llama.gguf", seed=0)
+    with running_llama_server(model_path, tmp) as server:
+        yield server
+
+
+@pytest.fixture(scope="module")
+def random_llama_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LlamaServer]:
+    """A server on a fully random model (no bias towards short JSON): it runs strings on
+    past ``max_tokens`` and writes raw control characters, so replies often fail."""
+    _require_packages()
+    tmp = tmp_path_factory.mktemp("random_llama_server")
+    model_path = write_tiny_gguf(tmp / "random-llama.gguf", seed=1, json_bias=False)
     with running_llama_server(model_path, tmp) as server:
         yield server

@@ -129,7 +129,8 @@ class CassetteBackend:
             reply = self.inner.complete(request)
         except ReplyError as error:
             self._record({"key": key, "request": summary, "error": {
-                "type": type(error).__name__, "message": str(error), "text": error.text}})
+                "type": type(error).__name__, "message": str(error), "text": error.text,
+                "usage": None if error.usage is None else error.usage.model_dump()}})
             raise
         self._record({"key": key, "request": summary, "reply": {
             "text": reply.text, "usage": reply.usage.model_dump(), "model": reply.model,
@@ -170,7 +171,10 @@ class CassetteBackend:
 def _replay(request: ChatRequest, entry: dict[str, Any]) -> ChatReply:
     if "error" in entry:
         error = entry["error"]
-        raise _REPLY_ERRORS[error["type"]](error["message"], error["text"])
+        usage = error.get("usage")
+        raise _REPLY_ERRORS[error["type"]](
+            error["message"], error["text"],
+            None if usage is None else LLMUsage.model_validate(usage))
     reply = entry["reply"]
     # Parsed again, as the recording was: the replayed object is the recorded one.
     return ChatReply(parsed=parse_reply(request, reply["text"]), text=reply["text"],

@@ -7,6 +7,11 @@ answer with a re-ask (:class:`ReplyError` and its subclasses).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from maconav.llm.types import LLMUsage
+
 
 class LLMError(RuntimeError):
     """Base of every model-call failure."""
@@ -22,11 +27,13 @@ class TransportError(LLMError):
 
 
 class ReplyError(LLMError):
-    """The server answered, but the answer is unusable; ``text`` is what it said."""
+    """The server answered, but the answer is unusable; ``text`` is what it said and
+    ``usage`` what it cost (an unusable reply is still paid for)."""
 
-    def __init__(self, message: str, text: str = "") -> None:
+    def __init__(self, message: str, text: str = "", usage: LLMUsage | None = None) -> None:
         super().__init__(message)
         self.text = text
+        self.usage = usage
 
 
 class RefusalError(ReplyError):

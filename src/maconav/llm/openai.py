@@ -41,6 +41,7 @@ from maconav.llm.errors import (
     EmptyReplyError,
     InvalidReplyError,
     RefusalError,
+    ReplyError,
     TransportError,
     TruncatedReplyError,
 )
@@ -155,7 +156,12 @@ class OpenAICompatibleClient:
         body = self._payload(request)
         start = self._clock()
         data, attempts = self._send(body, start)
-        reply = self._reply(request, data, self._clock() - start)
+        try:
+            reply = self._reply(request, data, self._clock() - start)
+        except ReplyError as error:
+            if error.usage is None and isinstance(data, dict):
+                error.usage = _usage(data.get("usage"))  # an unusable reply is paid for too
+            raise
         return reply.model_copy(update={"attempts": attempts})
 
     # --- the request ------------------------------------------------------------------

@@ -40,7 +40,7 @@ from pydantic import BaseModel
 from maconav.llm.accounting import CallLedger, CallRecord, CallStatus
 from maconav.llm.backend import LLMBackend
 from maconav.llm.errors import BudgetExceededError, ReplyError, TransportError, TruncatedReplyError
-from maconav.llm.types import ChatReply, ChatRequest, Decoding, Message
+from maconav.llm.types import ChatReply, ChatRequest, Decoding, LLMUsage, Message
 
 T = TypeVar("T", bound=BaseModel)
 #: An agent's check of a parsed answer: an error message when it is impossible, else None.
@@ -99,17 +99,20 @@ class Asker:
             except ReplyError as error:
                 problem: str | Exception = error
                 said = error.text
+                unusable = error.usage
             else:
+                unusable = None
                 answer, problem = self._judge(reply, output, check)
                 if answer is not None:
                     self._record(attempt, "ok", started, reply=reply)
                     return answer
                 said = reply.text
             if attempt > self.max_reasks:
-                self._record(attempt, "error", started, error=problem, reply=reply)
+                self._record(attempt, "error", started, error=problem, reply=reply,
+                             usage=unusable)
                 self._fall_back(attempt, problem)
                 return None
-            self._record(attempt, "reask", started, error=problem, reply=reply)
+            self._record(attempt, "reask", started, error=problem, reply=reply, usage=unusable)
             if said:
                 conversation.append(Message.assistant(said))
             conversation.append(Message.user(_reask_text(problem)))
@@ -131,13 +134,13 @@ class Asker:
 
     def _record(self, attempt: int, status: CallStatus, started: float,
                 error: str | Exception | None = None, reply: ChatReply | None = None,
-                transport_attempts: int | None = None) -> None:
+                transport_attempts: int | None = None, usage: LLMUsage | None = None) -> None:
         latency = (reply.latency_s if reply else 0.0) or time.perf_counter() - started
+        usage = reply.usage if reply is not None else usage or LLMUsage()
         self.ledger.add(CallRecord(
             role=self.role, model=(reply.model if reply else "") or self.backend.model,
             step=self.ledger.step, attempt=attempt, status=status,
-            prompt_tokens=reply.usage.prompt_tokens if reply else 0,
-            completion_tokens=reply.usage.completion_tokens if reply else 0,
+            prompt_tokens=usage.prompt_tokens, completion_tokens=usage.completion_tokens,
             latency_s=latency, error=_describe(error) if error is not None else None,
             transport_attempts=transport_attempts or (reply.attempts if reply else 1)))
 
