@@ -81,3 +81,23 @@ def test_probe_cost_is_the_expected_round_trip(p: float, after: float, cost: flo
 
 def test_probe_cost_of_a_certain_block_is_finite() -> None:
     assert probe_cost(1.0, 3) == pytest.approx(2 * 0.95 / 0.05 * 3)
+
+
+def test_exploring_does_not_price_memory_risk() -> None:
+    executor = two_corridors()
+    executor.map.remove_landmark(executor.map.vertex_at(7, 0), "ball", None)
+    executor.note_risk(1, 0, 0.75)  # would be probed anyway; price it far away too
+    executor.note_risk(5, 0, 0.75)
+    unknown = Subtask(index=0, text="go to the key", landmark=LandmarkSpec(label="key"),
+                      group=0)
+    description = SceneDescription(pose=START, summary="")
+    routes = executor.routes(unknown, START)
+    assert not routes.goals
+    exploring = executor.decide(unknown, description, [])
+    assert exploring.reason.startswith("exploring")
+    # the same frontier as with no risk at all
+    plain = two_corridors()
+    plain.map.remove_landmark(plain.map.vertex_at(7, 0), "ball", None)
+    assert (exploring.action, exploring.target_vertex) == (
+        plain.decide(unknown, description, []).action,
+        plain.decide(unknown, description, []).target_vertex)

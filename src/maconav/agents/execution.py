@@ -256,6 +256,11 @@ class MapExecutor:
         if reached:
             goal = min(reached, key=lambda g: (dist[g], g))
             return self._first_step(start, goal, parent, f"path to the {phrase}")
+        if any(p < 1 for p in self._risky.values()):
+            # Exploring: where the target is, and so what a detour would cost, is unknown,
+            # and probing a suspect doorway is part of finding out. Memory's prices apply
+            # on the way to a known target; vetoed edges stay walls.
+            dist, parent = self._search(start, forbidden, certain, priced=False)
         frontiers = [v for v in self.map.frontiers() if v != start[0] or forbidden]
         gains = self._frontier_gains(frontiers)
         options = [(dist[s] - self.gain_weight * gains[s[0]]
@@ -334,10 +339,11 @@ class MapExecutor:
         di, dj = _HEADING_VEC[heading]
         return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
 
-    def _moves(self, state: State, cost: float = 0.0, certain: bool = True
-               ) -> Iterable[tuple[State, Action, float]]:
+    def _moves(self, state: State, cost: float = 0.0, certain: bool = True,
+               priced: bool = True) -> Iterable[tuple[State, Action, float]]:
         """Successor states; a risky MoveForward reached after ``cost`` actions costs its
-        expected probe on top; vetoed (P = 1) edges only when ``certain``."""
+        expected probe on top (only vetoed ones unless ``priced``); vetoed (P = 1) edges
+        are crossed only when ``certain``."""
         v, h = state
         yield (v, (h + 1) % 4), Action.TURN_LEFT, 1
         yield (v, (h - 1) % 4), Action.TURN_RIGHT, 1
@@ -349,14 +355,16 @@ class MapExecutor:
                 if p is None:
                     yield (u, h), Action.MOVE_FORWARD, 1
                 elif p < 1 or certain:
-                    yield (u, h), Action.MOVE_FORWARD, 1 + probe_cost(p, cost)
+                    price = probe_cost(p, cost) if priced or p >= 1 else 0.0
+                    yield (u, h), Action.MOVE_FORWARD, 1 + price
 
     def _search(
-        self, start: State, forbidden: Action | None = None, certain: bool = True
-    ) -> tuple[dict[State, float], dict[State, tuple[State, Action]]]:
+        self, start: State, forbidden: Action | None = None, certain: bool = True,
+        priced: bool = True) -> tuple[dict[State, float], dict[State, tuple[State, Action]]]:
         """Cheapest action sequences over (vertex, heading): a BFS, or Dijkstra once risky
         edges carry expected probe costs. ``forbidden`` is excluded as the first action;
-        vetoed edges are crossed only when ``certain``."""
+        vetoed edges are crossed only when ``certain``; ``priced=False`` ignores memory's
+        prices (not the vetoes)."""
         dist: dict[State, float] = {start: 0}
         parent: dict[State, tuple[State, Action]] = {}
         if not self._risky:
@@ -377,7 +385,7 @@ class MapExecutor:
             if state in done:
                 continue
             done.add(state)
-            for nxt, action, step_cost in self._moves(state, cost, certain):
+            for nxt, action, step_cost in self._moves(state, cost, certain, priced):
                 if state == start and action is forbidden:
                     continue
                 if cost + step_cost < dist.get(nxt, math.inf):
