@@ -190,6 +190,10 @@ ERRORS = {
                                    "--ablation", "nope"],
     "unknown ablation in config": lambda d: ["run", "--config",
                                              write(d / "c.toml", 'ablation = "nope"\n')],
+    "unknown structured mode": lambda d: ["run", "--llm", "mirror", "--structured-mode", "x"],
+    "non-positive LLM timeout": lambda d: ["run", "--llm", "mirror", "--llm-timeout", "0"],
+    "unknown LLM role in config": lambda d: ["run", "--config", write(
+        d / "c.toml", '[llm]\nbase_url = "mirror"\n[llm.roles.pilot]\nmodel = "m"\n')],
     "unknown command": lambda d: ["fly"],
     "no command": lambda d: [],
     "eval without episodes": lambda d: ["eval", "--suite", "chain-3"],
@@ -244,3 +248,43 @@ def test_another_config_into_the_same_directory(tmp_path, capsys) -> None:
     last = re.split(r"[\r\n]+", captured.err.strip())[-1]
     assert last.startswith("maconav: error: ") and "another config" in last
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- LLM flags
+
+
+def test_eval_with_the_mirror_backend_counts_calls_and_tokens(tmp_path, capsys,
+                                                              monkeypatch) -> None:
+    monkeypatch.setenv("MACONAV_API_KEY", "sk-cli-mirror-secret")
+    out = tmp_path / "mirror"
+    code = cli(["eval", "--suite", "chain-3", "--episodes", "1", "--llm", "mirror",
+                "--llm-schedule", "economy", "--json", "--out", str(out)])
+    assert code == 0
+    stdout = capsys.readouterr().out
+    data = json.loads(stdout.strip().splitlines()[-1])
+    assert 0 < data["llm_calls_per_step"] < 1.5  # economy: well under one call per step
+    assert data["prompt_tokens"] > 0 and data["completion_tokens"] > 0
+    assert "LLM: " in stdout and "skipped" in stdout
+    manifest = RunManifest.model_validate_json((out / "run.json").read_text())
+    assert manifest.backends["executor"] == "llm mirror (mirror)"
+    assert manifest.config.llm.schedule == "economy"
+    for path in out.rglob("*"):
+        if path.is_file():
+            assert "sk-cli-mirror-secret" not in path.read_text(), path
+    calls = (out / "traces" / "episode-00000.calls.jsonl").read_text().splitlines()
+    assert {json.loads(line)["role"] for line in calls} >= {"planner", "observer", "executor"}
+
+
+def test_the_api_key_is_not_a_config_field(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("MACONAV_API_KEY", "sk-not-a-field")
+    monkeypatch.setenv("MACONAV_ALLOW_NETWORK", "1")
+    assert cli(["run", "--out", str(tmp_path / "r")]) == 0
+
+
+def test_a_cassette_miss_in_replay_is_a_one_line_error_that_says_how_to_record(
+        tmp_path, capsys) -> None:
+    empty = write(tmp_path / "empty.jsonl", "")
+    code = cli(["run", "--llm", "mirror", "--cassette", empty, "--cassette-mode", "replay",
+                "--out", str(tmp_path / "r")])
+    line = assert_one_line_error(code, capsys.readouterr())
+    assert "no recorded reply" in line and "'record' or 'auto'" in line
