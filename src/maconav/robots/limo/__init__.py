@@ -1,0 +1,1 @@
+"""The AgileX Limo PRO: serial protocol, emulator and the serial Robot adapter."""
