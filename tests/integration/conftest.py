@@ -2,7 +2,7 @@
 
 The `llama_server` fixture skips its tests when ``llama_cpp`` (the ``llama-cpp-python[server]``
 package) or ``gguf`` is not installed, so the default suite passes without them. Set
-``MACONAV_REQUIRE_LLAMA_SERVER=1`` (CI does, once it installs them) to turn that skip into a
+``REQUIRE_LLAMA_SERVER=1`` (CI does, once it installs them) to turn that skip into a
 failure, so a broken install cannot hide behind a skipped test.
 """
 
@@ -32,7 +32,7 @@ from tiny_model import write_tiny_gguf  # noqa: E402
 MODEL_ALIAS = "maconav-tiny-llama"
 STARTUP_DEADLINE_S = 60.0
 STOP_TIMEOUT_S = 10.0
-REQUIRE_ENV = "MACONAV_REQUIRE_LLAMA_SERVER"
+REQUIRE_ENV = "REQUIRE_LLAMA_SERVER"
 
 
 def pytest_configure(config: pytest.Config) -> None:
