@@ -95,15 +95,15 @@ class ClosedLoopDriver:
         step_m: float = 0.25,
         rate_hz: float = 25.0,
         *,
-        max_linear: float = 0.25,
-        min_linear: float = 0.03,
-        linear_accel: float = 0.5,
-        max_angular: float = 1.0,
-        min_angular: float = 0.12,
-        angular_accel: float = 2.0,
+        max_linear: float = 0.4,
+        min_linear: float = 0.02,
+        linear_accel: float = 1.0,
+        max_angular: float = 1.5,
+        min_angular: float = 0.1,
+        angular_accel: float = 4.0,
         heading_gain: float = 2.5,
         max_heading_correction: float = 0.5,
-        distance_tolerance_m: float = 0.002,
+        distance_tolerance_m: float = 0.0015,
         yaw_tolerance_rad: float = math.radians(0.3),
         blocked_timeout_s: float = 1.0,
         progress_epsilon_m: float = 0.004,
@@ -111,6 +111,9 @@ class ClosedLoopDriver:
         max_age_s: float = 0.25,
         settle_timeout_s: float = 1.5,
         retreat_on_block: bool = True,
+        decel_fraction: float = 0.6,
+        lead_s: float | None = None,
+        corrections: int = 2,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
@@ -137,11 +140,17 @@ class ClosedLoopDriver:
         self.max_age_s = max_age_s
         self.settle_timeout_s = settle_timeout_s
         self.retreat_on_block = retreat_on_block
+        self.decel_fraction = decel_fraction
+        #: command-to-motion latency the ramps anticipate (default one command period)
+        self.lead_s = self.period_s if lead_s is None else lead_s
+        self.corrections = corrections
         self.clock = clock
         self.sleep = sleep
         #: the absolute heading the robot should hold (base yaw frame, unwrapped)
         self.target_yaw: float | None = None
         self._last_yaw: float | None = None
+        #: the along-track goal of the last forward (None after a turn)
+        self._along_goal: float | None = None
 
     # -- public primitives ----------------------------------------------------------------
 
@@ -149,6 +158,7 @@ class ClosedLoopDriver:
         """Take the present yaw as the heading reference (call at episode reset)."""
         sample = self.sample()
         self.target_yaw = self._yaw(sample)
+        self._along_goal = None
 
     def forward(self, distance_m: float | None = None) -> MotionResult:
         """Drive ``distance_m`` (default δ) ahead, holding the target heading."""
@@ -221,17 +231,35 @@ class ClosedLoopDriver:
         sample = self.sample()
         start_d, start_yaw = sample.distance_m, self._yaw(sample)
         target_yaw = self._target(start_yaw)
-        status = self._drive_to(start_d + distance, target_yaw, t0)
-        if status is OutcomeStatus.BLOCKED and self.retreat_on_block:
-            self._halt()
-            self._drive_to(start_d, target_yaw, self.clock(), allow_block=True)
+        # consecutive forwards aim at absolute along-track goals, so residuals do not add up
+        base = self._along_goal if self._along_goal is not None else start_d
+        if abs(base - start_d) > self.distance_tolerance_m * 4:
+            base = start_d
+        goal = base + distance
+        status = self._drive_to(goal, target_yaw, t0)
         self._halt()
+        if status is OutcomeStatus.BLOCKED:
+            self._along_goal = None
+            if self.retreat_on_block:  # back to the lattice point it started from
+                self._along_goal = base
+                self._correct_distance(base, target_yaw)
+        else:
+            self._along_goal = goal
+            self._correct_distance(goal, target_yaw)
         end = self.sample()
         yaw = self._yaw(end)
         return MotionResult(status=status, travelled_m=end.distance_m - start_d,
                             turned_rad=yaw - start_yaw,
                             heading_error_rad=wrap_angle(yaw - target_yaw),
                             duration_s=self.clock() - t0)
+
+    def _correct_distance(self, goal: float, target_yaw: float) -> None:
+        """Creep back or on until the settled distance is within tolerance."""
+        for _ in range(self.corrections + 1):
+            if abs(goal - self.sample().distance_m) <= self.distance_tolerance_m:
+                return
+            self._drive_to(goal, target_yaw, self.clock(), allow_block=True)
+            self._halt()
 
     def _drive_to(self, goal_d: float, target_yaw: float, t0: float,
                   allow_block: bool = False) -> OutcomeStatus:
@@ -242,12 +270,15 @@ class ClosedLoopDriver:
         deadline = t0 + 3.0 + 3.0 * total / max(self.min_linear, 1e-3)
         best_remaining, best_at = total, self.clock()
         speed = 0.0
+        decel = self.decel_fraction * self.linear_accel
         for _ in self._ticks():
             sample = self.sample()
             now = self.clock()
             yaw = self._yaw(sample)
             remaining = sign * (goal_d - sample.distance_m)
-            if remaining <= self.distance_tolerance_m:
+            # what the command latency will still add once we stop commanding
+            # stop when the latency-predicted remainder is within half a tick of travel
+            if remaining - speed * (self.lead_s + 0.5 * self.period_s) <= 0.0:
                 break
             if remaining < best_remaining - self.progress_epsilon_m:
                 best_remaining, best_at = remaining, now
@@ -259,7 +290,7 @@ class ClosedLoopDriver:
                 raise RobotError(
                     f"MoveForward did not finish in {deadline - t0:.1f} s "
                     f"({remaining:.3f} m to go)")
-            slow = math.sqrt(2 * self.linear_accel * 0.5 * remaining)
+            slow = math.sqrt(2 * decel * max(remaining - speed * self.lead_s, 0.0))
             speed = min(self.max_linear, slow, speed + self.linear_accel * self.period_s)
             speed = max(speed, self.min_linear)
             correction = self.heading_gain * wrap_angle(target_yaw - yaw)
@@ -276,15 +307,32 @@ class ClosedLoopDriver:
         start_d = sample.distance_m
         target = self._target(start_yaw) + direction * math.pi / 2
         self.target_yaw = target
-        total = abs(wrap_angle(target - start_yaw))
+        self._along_goal = None
+        self._rotate_to(target, t0)
+        self._halt()
+        for _ in range(self.corrections):
+            if abs(wrap_angle(target - self._yaw(self.sample()))) <= self.yaw_tolerance_rad:
+                break
+            self._rotate_to(target, self.clock())
+            self._halt()
+        end = self.sample()
+        yaw = self._yaw(end)
+        return MotionResult(status=OutcomeStatus.TURNED, travelled_m=end.distance_m - start_d,
+                            turned_rad=yaw - start_yaw, heading_error_rad=wrap_angle(yaw - target),
+                            duration_s=self.clock() - t0)
+
+    def _rotate_to(self, target: float, t0: float) -> None:
+        """Rotate in place until the IMU yaw reaches the absolute ``target``."""
+        total = abs(wrap_angle(target - self._yaw(self.sample())))
         deadline = t0 + 3.0 + 3.0 * total / max(self.min_angular, 1e-3)
         best_error, best_at = total, t0
         rate = 0.0
+        decel = self.decel_fraction * self.angular_accel
         for _ in self._ticks():
             sample = self.sample()
             now = self.clock()
             error = wrap_angle(target - self._yaw(sample))
-            if abs(error) <= self.yaw_tolerance_rad:
+            if abs(error) - rate * (self.lead_s + 0.5 * self.period_s) <= 0.0:
                 break
             if abs(error) < best_error - self.progress_epsilon_rad:
                 best_error, best_at = abs(error), now
@@ -296,16 +344,11 @@ class ClosedLoopDriver:
             if now > deadline:
                 raise RobotError(f"turn did not finish in {deadline - t0:.1f} s "
                                  f"({math.degrees(error):.1f}° to go)")
-            slow = math.sqrt(2 * self.angular_accel * 0.5 * abs(error))
+            slow = math.sqrt(2 * decel * max(abs(error) - rate * self.lead_s, 0.0))
             rate = min(self.max_angular, slow, rate + self.angular_accel * self.period_s)
             rate = max(rate, self.min_angular)
             self.base.send_velocity(0.0, math.copysign(rate, error))
-        self._halt()
-        end = self.sample()
-        yaw = self._yaw(end)
-        return MotionResult(status=OutcomeStatus.TURNED, travelled_m=end.distance_m - start_d,
-                            turned_rad=yaw - start_yaw, heading_error_rad=wrap_angle(yaw - target),
-                            duration_s=self.clock() - t0)
+        self.base.send_velocity(0.0, 0.0)
 
     def _halt(self) -> None:
         """Stream zero velocity until two consecutive samples show no motion."""
