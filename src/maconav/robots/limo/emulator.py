@@ -367,7 +367,7 @@ class LimoEmulator:
                         noise = self.faults.noise_bytes
                         next_noise = now + self.faults.noise_interval_s
                     elif not self.faults.noise_bytes:
-                        next_noise = now + self.faults.noise_interval_s
+                        next_noise = now  # the first burst comes as soon as it is on
                     self._emit(noise)
                     next_tick += self.period_s
                     if next_tick < now - 0.5:  # badly late (a stalled machine): resync
