@@ -130,14 +130,15 @@ def check_robot(
           "pose-matches-reset", f"pose() = {now} right after reset() = {start}")
 
     # observe: four cardinal views, no navigation step consumed
-    views = _check_views(robot.observe(), now, angle_tol)
-    _rule(_moved(views.pose, now) <= dist_tol
-          and abs(_wrap(views.pose.theta - now.theta)) <= angle_tol,
-          "views-pose-is-current-pose", f"Views.pose = {views.pose} but pose() = {now}")
+    views = robot.observe()
     after = _pose(robot.pose(), "pose-returns-pose", "pose()")
     _rule(_moved(now, after) <= dist_tol and abs(_wrap(after.theta - now.theta)) <= angle_tol,
           "observe-consumes-no-step",
           f"observe() moved the robot from {now} to {after}")
+    views = _check_views(views, after, angle_tol)
+    _rule(_moved(views.pose, after) <= dist_tol
+          and abs(_wrap(views.pose.theta - after.theta)) <= angle_tol,
+          "views-pose-is-current-pose", f"Views.pose = {views.pose} but pose() = {after}")
 
     # MoveForward: ≈ step_m along the heading, or BLOCKED without moving
     before = after
