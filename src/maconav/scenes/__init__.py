@@ -1,0 +1,5 @@
+"""Indoor scenes like the paper's: a scene format, four scenario generators, composite
+free-English instructions and their judge, on MiniGrid's engine.
+
+This package is ground truth (like ``maconav.tasks``): agents never import it.
+"""
