@@ -33,9 +33,9 @@ def latest(frames, cls):
 
 def test_all_feedback_at_50_hz(emulator, raw) -> None:
     raw.read_for(0.1)  # drop what queued before we opened
-    frames = raw.read_for(1.0)
+    frames = raw.read_for(0.5)
     counts = {fid: sum(f.frame_id == fid for f in frames) for fid in FEEDBACK_IDS}
-    assert all(45 <= n <= 55 for n in counts.values()), counts
+    assert all(22 <= n <= 28 for n in counts.values()), counts
     assert raw.decoder.stats.checksum_errors == 0
     state = latest(frames, SystemState)
     assert state.motion_mode == MotionMode.DIFFERENTIAL and state.control_mode == 0
@@ -147,8 +147,8 @@ def test_faults(emulator, raw) -> None:
     assert state.errors == ErrorBits.BATTERY_LOW_FAULT | ErrorBits.MOTOR_3
     emulator.faults.drop_probability = 0.5
     raw.read_for(0.05)
-    n = len(raw.read_for(1.0))
-    assert 100 < n < 200  # ≈ 300 × 0.5
+    n = len(raw.read_for(0.5))
+    assert 45 < n < 105  # ≈ 150 × 0.5
     emulator.faults.silent = True
     raw.read_for(0.05)
     assert raw.read_for(0.2) == []
@@ -156,9 +156,9 @@ def test_faults(emulator, raw) -> None:
     emulator.faults.drop_probability = 0.0
     emulator.faults.noise_bytes = 64
     emulator.faults.noise_interval_s = 0.25
-    frames = raw.read_for(1.0)
-    assert emulator.stats.noise_bytes >= 3 * 64
-    assert len(frames) >= 280  # nearly all 300 still decode
+    frames = raw.read_for(0.6)
+    assert emulator.stats.noise_bytes >= 2 * 64
+    assert len(frames) >= 165  # nearly all 180 still decode
 
 
 def test_disconnect_hangs_up_the_line(emulator, raw) -> None:

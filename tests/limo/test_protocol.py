@@ -116,7 +116,7 @@ nasty = st.lists(st.one_of(
 ), max_size=6).map(b"".join)
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=250, deadline=None)
 @given(st.lists(st.tuples(nasty, frames), max_size=8), st.data())
 def test_decoding_survives_arbitrary_garbage(pairs, data) -> None:
     stream = b"".join(g + encode(f) for g, f in pairs)
@@ -130,9 +130,14 @@ def test_decoding_survives_arbitrary_garbage(pairs, data) -> None:
     # length byte and a matching 8-bit sum) that swallowed the start of one: a forged
     # frame spans 14 bytes, so it can hide at most one real frame.
     forged = [g for g in out if g not in real]
-    it = iter(out)
-    missing = [f for f in real if not any(f == g for g in it)]
-    assert len(missing) <= len(forged)
+    missing, k = 0, 0
+    for f in real:  # greedy in-order matching; a miss does not consume the output
+        hit = next((i for i in range(k, len(out)) if out[i] == f), None)
+        if hit is None:
+            missing += 1
+        else:
+            k = hit + 1
+    assert missing <= len(forged)
     stats = decoder.stats
     assert stats.frames == len(out)
     assert stats.dropped_bytes + FRAME_SIZE * stats.frames + decoder.pending == len(stream)

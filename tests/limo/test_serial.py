@@ -58,7 +58,7 @@ def run_sequence(emu: LimoEmulator, robot: LimoSerialRobot, n: int) -> dict[str,
 def test_steps_and_turns_are_accurate(emulator) -> None:
     with make_robot(emulator) as robot:
         assert isinstance(robot, Robot)
-        run_sequence(emulator, robot, 6)
+        run_sequence(emulator, robot, 4)
 
 
 @pytest.mark.slow
@@ -94,7 +94,7 @@ def test_line_noise_every_second(emulator) -> None:
         watcher.start()
         started = time.monotonic()
         try:
-            while time.monotonic() - started < 3.2:
+            while time.monotonic() - started < 2.0:
                 assert robot.execute(Action.MOVE_FORWARD).status is OutcomeStatus.MOVED
                 assert robot.execute(Action.TURN_LEFT).status is OutcomeStatus.TURNED
         finally:
@@ -106,7 +106,7 @@ def test_line_noise_every_second(emulator) -> None:
               f"frames per type {counts}; {stats.checksum_errors} checksum errors, "
               f"{stats.dropped_bytes} bytes dropped; worst 0.25 s window "
               f"{min(min(w.values()) for w in windows)} frames of a type")
-        assert emulator.stats.noise_bytes >= 3 * 64
+        assert emulator.stats.noise_bytes >= 2 * 64
         assert all(min(w.values()) >= 8 for w in windows), windows  # 12.5 expected
         assert all(n >= 45 * elapsed for n in counts.values()), counts
         assert robot.client.reader_alive

@@ -543,4 +543,4 @@ class LimoSerialRobot:
         return 0.0 if target is None else wrap_angle(sample.yaw_rad - target)
 
 
-__all__ = ["LimoSerialClient", "LimoSerialRobot", "ViewSource", "ErrorBits"]
+__all__ = ["ErrorBits", "LimoSerialClient", "LimoSerialRobot", "ViewSource"]
