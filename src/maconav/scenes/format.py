@@ -31,6 +31,7 @@ True
 
 from __future__ import annotations
 
+import difflib
 import json
 import re
 import sys
@@ -74,6 +75,15 @@ def rect_cells(rect: Rect) -> list[Cell]:
     return [(x + i, y + j) for j in range(h) for i in range(w)]
 
 
+def _unknown(what: str, value: str, known: tuple[str, ...] | list[str]) -> ValueError:
+    """``unknown colour 'gren'; did you mean 'green'?`` (one line, no long lists)."""
+    close = difflib.get_close_matches(value, list(known), n=2, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else \
+        f" (known: {', '.join(known)})" if len(known) <= 12 else \
+        f" ({len(known)} known, see docs/scenes.md)"
+    return ValueError(f"unknown {what} {value!r}{hint}")
+
+
 def _check_rect(rect: Rect) -> Rect:
     if rect[2] < 1 or rect[3] < 1:
         raise ValueError(f"rect {list(rect)} must have width and height >= 1")
@@ -103,7 +113,7 @@ class Room(Model):
     @classmethod
     def _type(cls, v: str) -> str:
         if v not in ROOM_TYPES:
-            raise ValueError(f"unknown room type {v!r} (known: {', '.join(ROOM_TYPES)})")
+            raise _unknown("room type", v, ROOM_TYPES)
         return v
 
     @field_validator("rects")
@@ -152,21 +162,21 @@ class SceneObject(Model):
     @classmethod
     def _category(cls, v: str) -> str:
         if v not in CATEGORIES:
-            raise ValueError(f"unknown category {v!r} (known: {', '.join(sorted(CATEGORIES))})")
+            raise _unknown("category", v, sorted(CATEGORIES))
         return v
 
     @field_validator("color")
     @classmethod
     def _color(cls, v: str | None) -> str | None:
         if v is not None and v not in COLOURS:
-            raise ValueError(f"unknown colour {v!r} (known: {', '.join(COLOURS)})")
+            raise _unknown("colour", v, COLOURS)
         return v
 
     @field_validator("material")
     @classmethod
     def _material(cls, v: str | None) -> str | None:
         if v is not None and v not in MATERIALS:
-            raise ValueError(f"unknown material {v!r} (known: {', '.join(MATERIALS)})")
+            raise _unknown("material", v, MATERIALS)
         return v
 
     @field_validator("size")
@@ -205,7 +215,7 @@ class DoorSpec(Model):
     @classmethod
     def _color(cls, v: str | None) -> str | None:
         if v is not None and v not in COLOURS:
-            raise ValueError(f"unknown colour {v!r} (known: {', '.join(COLOURS)})")
+            raise _unknown("colour", v, COLOURS)
         return v
 
 

@@ -123,9 +123,9 @@ def _doorway_phrase(rng: Rng, m: SceneMap, ref: str, entering: str) -> RegionRef
     doorway = m.doorway(ref)
     leaving = doorway.rooms[0] if doorway.rooms[1] == entering else doorway.rooms[1]
     options = [RegionRef(doorway.word, entering, preposition=rng.choice(("into", "to"))),
-               RegionRef(doorway.word, leaving, preposition="of"),
-               RegionRef(doorway.word, doorway.rooms[0], other=doorway.rooms[1])]
-    for option in rng.shuffled(options):
+               RegionRef(doorway.word, doorway.rooms[0], other=doorway.rooms[1]),
+               RegionRef(doorway.word, leaving, preposition="of")]
+    for option in options:  # the way in reads best, "the door of the X" worst
         if resolve_region(m, option) == [doorway.ref]:
             return option
     return None

@@ -32,7 +32,7 @@ anchors=(), room='living room')
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from maconav.scenes.format import SceneError
 from maconav.scenes.layout import DOOR_WORDS, SceneMap
@@ -339,5 +339,18 @@ def candidate_refs(m: SceneMap, object_id: str) -> list[ObjectRef]:
 
 
 def unique_refs(m: SceneMap, object_id: str) -> list[ObjectRef]:
-    """The candidate descriptions that fit this object and no other."""
-    return [r for r in candidate_refs(m, object_id) if resolve_object(m, r) == [object_id]]
+    """The candidate descriptions that fit this object and no other.
+
+    Material is never what makes a description unique (the detector reports category,
+    colour and state, not material): a description with a material is kept only when
+    it names the object alone without the material too.
+    """
+    out = []
+    for ref in candidate_refs(m, object_id):
+        if resolve_object(m, ref) != [object_id]:
+            continue
+        if ref.material is not None and \
+                resolve_object(m, replace(ref, material=None)) != [object_id]:
+            continue
+        out.append(ref)
+    return out

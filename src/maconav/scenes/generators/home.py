@@ -168,12 +168,12 @@ def generate(seed: int) -> Scene:
         for side in exterior_sides(b, room):
             b.windows(room, side)
     b.door(rooms["living room"], hall, "+", width=rng.choice((1, 2)))
-    b.door(rooms["kitchen"], hall, rng.choice(("+", "D")))
+    b.door(rooms["kitchen"], hall, rng.choice(("+", "D", "G")))
     for name in ("bedroom", "bathroom", "study"):
         if name in rooms:
             b.door(rooms[name], hall, "D")
     if rng.chance(0.6):
-        b.door(rooms["living room"], rooms["kitchen"], rng.choice(("G", "+")))
+        b.door(rooms["living room"], rooms["kitchen"], rng.choice(("G", "G", "+")))
     _living_room(b, rooms["living room"])
     _kitchen(b, rooms["kitchen"])
     _bedroom(b, rooms["bedroom"])
