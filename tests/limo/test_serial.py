@@ -49,7 +49,7 @@ def run_sequence(emu: LimoEmulator, robot: LimoSerialRobot, n: int) -> dict[str,
                "distance_m": math.hypot(truth.x, truth.y)}
     print(f"\n{n} steps + {n} turns: worst step error {figures['worst_step_cm']:.2f} cm, "
           f"worst turn error {worst_turn:.2f}°, final pose error "
-          f"{figures['final_pos_cm']:.2f} cm / {yaw_error:.2f}° "
+          f"{figures['final_pos_cm']:.3f} cm / {yaw_error:.3f}° "
           f"(ground truth {truth.x:.3f}, {truth.y:.3f}, {math.degrees(truth.theta):.1f}°)")
     assert pos_error < 0.02 and yaw_error < 2.0
     return figures

@@ -1,26 +1,37 @@
 """The AgileX Limo PRO: its serial protocol, a pty emulator and the serial Robot adapter.
 
->>> from maconav.robots.limo import LimoSerialRobot, LimoEmulator, SyntheticViewSource
+>>> from maconav.robots.limo import LimoEmulator, LimoSerialRobot, SyntheticViewSource
 >>> with LimoEmulator(demo_world()) as base:  # doctest: +SKIP
 ...     with LimoSerialRobot(base.path, view_source=SyntheticViewSource(base.world)) as r:
 ...         r.reset()
 
-pyserial (``pip install 'maconav[limo]'``) is imported only when a port is opened.
+Names are imported on first use, so ``python -m maconav.robots.limo.emulator`` runs
+cleanly; pyserial (``pip install 'maconav[limo]'``) is imported only when a port opens.
 """
 
-from maconav.robots.limo.emulator import (
-    Faults,
-    LimoEmulator,
-    SyntheticViewSource,
-    World,
-    WorldObject,
-    demo_world,
-)
-from maconav.robots.limo.protocol import ErrorBits, FrameDecoder, MotionMode
-from maconav.robots.limo.serial import LimoSerialClient, LimoSerialRobot, ViewSource
+from __future__ import annotations
 
-__all__ = [
-    "ErrorBits", "Faults", "FrameDecoder", "LimoEmulator", "LimoSerialClient",
-    "LimoSerialRobot", "MotionMode", "SyntheticViewSource", "ViewSource", "World",
-    "WorldObject", "demo_world",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Faults": "emulator", "LimoEmulator": "emulator", "SyntheticViewSource": "emulator",
+    "World": "emulator", "WorldObject": "emulator", "demo_world": "emulator",
+    "ErrorBits": "protocol", "FrameDecoder": "protocol", "MotionMode": "protocol",
+    "LimoSerialClient": "serial", "LimoSerialRobot": "serial", "ViewSource": "serial",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

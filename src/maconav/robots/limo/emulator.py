@@ -26,6 +26,7 @@ import math
 import os
 import random
 import select
+import signal
 import sys
 import threading
 import time
@@ -596,6 +597,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     emulator = LimoEmulator(world=world, mode=_MODES[args.mode], seed=args.seed)
     emulator.faults.noise_bytes = args.noise
     emulator.faults.drop_probability = args.drop
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    # Ctrl-C and SIGTERM stop it cleanly, even when started with SIGINT ignored (a
+    # background job of a non-interactive shell); only the main thread may do this.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, interrupt)
+        signal.signal(signal.SIGTERM, interrupt)
     path = emulator.start()
     print(path, flush=True)
     room = "an empty plane" if world is None else (
@@ -605,7 +614,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"Ctrl-C to stop.", file=sys.stderr, flush=True)
     try:
         while emulator.error is None:
-            time.sleep(0.5)
+            time.sleep(0.1)  # a signal may land on the emulator thread: check often
     except KeyboardInterrupt:
         pass
     finally:
