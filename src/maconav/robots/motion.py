@@ -4,11 +4,14 @@ A base only has to stream velocities and report odometry (:class:`MotionBase`); 
 :class:`ClosedLoopDriver` turns that into the paper's actions:
 
 - ``forward()``: drive δ on the mean wheel distance, holding the heading on IMU yaw,
-  with an acceleration ramp up and a √(2·a·d) slowing ramp down. No progress for
-  ``blocked_timeout_s`` → ``BLOCKED`` (and, by default, back to where it started so
-  the pose stays on the δ-lattice) instead of hanging.
+  with an acceleration ramp up and a √(2·a·d) slowing ramp down that anticipates one
+  command period of latency; once settled, creep to correct what is left (up to
+  ``corrections`` times). Consecutive forwards aim at absolute along-track goals. No
+  progress for ``blocked_timeout_s`` → ``BLOCKED`` (and, by default, back to where it
+  started so the pose stays on the δ-lattice) instead of hanging.
 - ``turn(+1 | -1)``: ±90° on IMU yaw towards an ABSOLUTE target heading that is kept
-  across turns and forwards, so turn errors do not add up.
+  across turns and forwards, so turn errors do not add up; no yaw progress for
+  ``blocked_timeout_s`` raises RobotError (a frozen IMU, a stuck robot).
 - ``stop()``: zero velocity, then wait until the wheels are still.
 
 Commands are streamed at ``rate_hz`` on a deadline schedule (no busy waiting);
