@@ -5,6 +5,8 @@
     maconav transfer --suite S --warmup 50 --test 20 …  experience transfer, warm vs cold
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
+    maconav run --robot limo-serial --port PATH         one episode on an AgileX Limo
+    maconav limo-emulator [--mode M] [--noise B] …      a fake Limo base on a pty
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from maconav.eval.runner import (
 from maconav.eval.transfer import transfer
 from maconav.experience import BankError
 from maconav.llm.errors import LLMError
+from maconav.robots.base import RobotError
 from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
 from maconav.types import TraceEvent, Usage
@@ -89,6 +92,13 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", parents=[common], help="run one episode and print its trace")
     run.add_argument("--suite", help="suite name (default chain-3)")
     run.add_argument("--seed", type=_non_negative, help="episode seed (default 0)")
+    run.add_argument("--robot", choices=("minigrid", "limo-serial"), default="minigrid",
+                     help="minigrid (a suite episode, judged) or limo-serial (a real base)")
+    run.add_argument("--port", help="limo-serial: the base's serial device or a pty")
+    run.add_argument("--instruction", help="limo-serial: what to do (default: the demo "
+                                           "room's three targets)")
+    run.add_argument("--step", type=_positive, default=0.25,
+                     help="limo-serial: δ, metres per MoveForward (default 0.25)")
 
     ev = sub.add_parser("eval", parents=[common], help="evaluate a suite")
     ev.add_argument("--suite", required=True, help="suite name, or babyai:<env id>")
@@ -105,6 +115,8 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--bank", type=Path, help="persist the experience bank in this directory")
     tr.add_argument("--json", action="store_true", help='last stdout line: {"warm", "cold"}')
 
+    sub.add_parser("limo-emulator", add_help=False,
+                   help="a fake Limo base on a pseudo-terminal (see --help)")
     sub.add_parser("suites", help="list the registered suites")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
     cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
@@ -137,6 +149,8 @@ def _print_event(index: int, event: TraceEvent) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    if args.robot == "limo-serial":
+        return _run_limo(args)
     config = _config(args, suite=args.suite, seed_offset=args.seed, episodes=1)
     out = args.out or default_run_dir(config)
     metrics, results = run_suite(config, out, on_event=_print_event)
@@ -149,6 +163,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"KPA {m.key_points_reached}/{m.key_points}")
     _print_usage(m.llm_calls, m.NL, results[0].llm)
     print(f"run directory: {out}")
+    return 0
+
+
+def _run_limo(args: argparse.Namespace) -> int:
+    """One episode on a Limo base. No judge exists there: the trace and the outcome only."""
+    from maconav.eval.runner import run_on_robot
+    from maconav.robots.limo import LimoSerialRobot, SyntheticViewSource, demo_world
+
+    if not args.port:
+        raise ConfigError("--robot limo-serial needs --port (e.g. /dev/ttyTHS1, or the path "
+                          "maconav limo-emulator prints)")
+    config = _config(args)
+    instruction = args.instruction or ("go to the red chair, then go to the blue box, then "
+                                       "go to the green plant")
+    # Views: the synthetic source over the demo room until a camera source is configured.
+    with LimoSerialRobot(args.port, step_m=args.step,
+                         view_source=SyntheticViewSource(demo_world())) as robot:
+        record = run_on_robot(config, robot, instruction,
+                              on_event=lambda event: _print_event(0, event))
+        pose = robot.pose()
+    print(f"\ninstruction: {instruction}")
+    print(f"outcome: {record.final_phase} ({record.reason}); {len(record.steps)} actions; "
+          f"odometry pose ({pose.x:.2f} m, {pose.y:.2f} m, {pose.theta:.2f} rad)")
     return 0
 
 
@@ -251,11 +288,16 @@ _COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "transfer": _cmd_transfer,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["limo-emulator"]:  # its own parser and options
+        from maconav.robots.limo.emulator import main as emulator_main
+
+        return emulator_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
-            RunError, BankError, LLMError) as exc:
+            RunError, BankError, LLMError, RobotError) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -31,9 +31,10 @@ from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
+from maconav.robots.base import Robot
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
-from maconav.types import CallRecord, Model, TraceEvent, Usage
+from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
 
 
 class RunError(RuntimeError):
@@ -144,6 +145,22 @@ def run_episode(
         llm={role: runtime.ledger.totals([c for c in record.calls if c.role == role])
              for role in sorted({c.role for c in record.calls})} if runtime else {},
     )
+
+
+def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
+                 on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
+    """One episode of ``config.ablation``'s stack (LLM roles included) on any Robot, e.g.
+    a real base: no suite, no judge, so no metrics; the record and the trace only."""
+    master = get_ablation(config.ablation).build(config, robot.step_m)
+    runtime = llm_runtime(config.llm)
+    try:
+        if runtime is not None:
+            runtime.install(master)
+        robot.reset()
+        return master.run_episode(robot, instruction, on_event=on_event)
+    finally:
+        if runtime is not None:
+            runtime.close()
 
 
 def _versions() -> dict[str, str]:
