@@ -186,6 +186,27 @@ def test_close_sends_a_zero_twist_and_ends_the_client(server) -> None:
     assert server.last_command() == (0.0, 0.0)  # nothing after the final zero
 
 
+def test_ctrl_c_mid_move_stops(server) -> None:
+    with make_robot(server, client_options={"image_topic": None}) as robot:
+        robot.reset()
+        calls = 0
+        real_sleep = robot.driver.sleep
+
+        def sleep(dt: float) -> None:
+            nonlocal calls
+            calls += 1
+            if calls == 8:
+                raise KeyboardInterrupt
+            real_sleep(dt)
+
+        robot.driver.sleep = sleep
+        with pytest.raises(KeyboardInterrupt):
+            robot.execute(Action.MOVE_FORWARD)
+        time.sleep(0.05)
+        assert any(v > 0 for _, v, _ in server.cmd_log)
+        assert server.last_command() == (0.0, 0.0)
+
+
 def test_several_clients_in_one_process(server) -> None:
     # twisted's reactor runs once per process: closing a client must not stop it
     for _ in range(3):
@@ -316,3 +337,45 @@ def test_conformance_check_passes(server) -> None:
     assert not robot.client.ros.is_connected  # the check closed it
     (views, world), = captured
     check_views(views, world)
+
+
+def test_a_box_in_the_world_blocks_the_step() -> None:
+    from maconav.robots.limo.emulator import World, WorldObject
+
+    world = World(cols=6, rows=5, start=(2, 2, 0), objects=(WorldObject("box", "red", 3, 2),))
+    with make_server(world=world, start=None) as srv, make_robot(
+            srv, client_options={"image_topic": None},
+            driver_options={**BRISK, "blocked_timeout_s": 0.4}) as robot:
+        robot.reset()
+        out = robot.execute(Action.MOVE_FORWARD)
+        assert out.status is OutcomeStatus.BLOCKED
+        assert math.hypot(out.pose.x, out.pose.y) < 0.01  # back on the lattice point
+        assert srv.last_command() == (0.0, 0.0)
+
+
+@pytest.mark.slow
+def test_chain_episode_over_rosbridge() -> None:
+    """The rule-based stack drives RosbridgeRobot unchanged (synthetic views)."""
+    from maconav.config import RunConfig
+    from maconav.eval.ablations import get_ablation
+    from maconav.master import Phase
+    from maconav.robots.limo.emulator import SyntheticViewSource, demo_world
+
+    world = demo_world()
+    with make_server(world=world, start=None) as srv, make_robot(
+            srv, view_source=SyntheticViewSource(world),
+            client_options={"image_topic": None}) as robot:
+        robot.reset()
+        master = get_ablation("full").build(RunConfig(), step=0.25)
+        started = time.monotonic()
+        record = master.run_episode(
+            robot, "go to the red chair, then go to the blue box, then go to the green plant")
+        actions = [s.action.value for s in record.steps]
+        print(f"\nrosbridge episode: {record.final_phase} ({record.reason}) after "
+              f"{len(actions)} actions in {time.monotonic() - started:.1f} s")
+        assert record.final_phase == Phase.DONE.value, record.reason
+        assert record.subtasks_done == [0, 1, 2]
+        x, y, yaw = srv.ground_truth()
+        plant = next(o for o in world.objects if o.label == "plant")
+        fx, fy = x + 0.25 * math.cos(yaw), y + 0.25 * math.sin(yaw)
+        assert math.hypot(fx - plant.i * 0.25, fy - plant.j * 0.25) < 0.05

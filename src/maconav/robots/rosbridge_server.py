@@ -18,7 +18,11 @@ the part of an AgileX Limo under ROS 2 (``limo_base`` + the camera driver):
   (:func:`heading_hue`), with a frame counter, so tests can tell which way a view
   looked and whether it is stale.
 
-Fault switches live on :attr:`RosbridgeTestServer.faults` (:class:`Faults`), and
+An optional ``world`` (the Limo emulator's :class:`~maconav.robots.limo.emulator.World`)
+adds walls and objects that stall the wheels, for whole episodes with
+:class:`~maconav.robots.limo.emulator.SyntheticViewSource` views (the images stay
+synthetic colours). Fault switches live on :attr:`RosbridgeTestServer.faults`
+(:class:`Faults`), and
 :meth:`RosbridgeTestServer.drop` cuts every connection; the ground truth (world pose)
 is :meth:`RosbridgeTestServer.ground_truth`. The server runs its own asyncio loop in a
 background thread and binds 127.0.0.1 only. Use it as a context manager::
@@ -26,7 +30,8 @@ background thread and binds 127.0.0.1 only. Use it as a context manager::
     with RosbridgeTestServer(port=0) as server:      # port 0: any free port
         robot = RosbridgeRobot("127.0.0.1", server.port)
 
-Run it stand-alone with ``python -m maconav.robots.rosbridge_server [--port 9090]``:
+Run it stand-alone with ``python -m maconav.robots.rosbridge_server [--port 9090]
+[--world demo]``:
 it prints ``ws://127.0.0.1:PORT`` and serves until Ctrl-C. Needs ``websockets``
 (``pip install 'maconav[limo]'``) and OpenCV for the images.
 """
@@ -146,7 +151,11 @@ class RosbridgeTestServer:
     """A rosbridge v2 websocket server on 127.0.0.1 with a simulated Limo-like base.
 
     ``start=(x, y, yaw)`` is the true world pose at start (the /odom frame starts
-    there at (0, 0, 0)); ``imu_offset_rad`` is the IMU's power-on heading offset (its
+    there at (0, 0, 0)). ``world`` (optional, e.g. a
+    :class:`maconav.robots.limo.emulator.World`: anything with ``clearance(x, y)`` and
+    ``start_pose()``) adds walls and objects that stall the wheels of a base of radius
+    ``robot_radius_m`` pushing into them, and gives the default start pose.
+    ``imu_offset_rad`` is the IMU's power-on heading offset (its
     yaw is world yaw + offset). ``odom_yaw_scale`` ≠ 1 makes the /odom heading drift
     during turns (skid-steer wheel odometry), which an IMU-based client does not
     notice. Speeds are clamped to ``max_linear`` / ``max_angular`` and changed at most
@@ -158,7 +167,9 @@ class RosbridgeTestServer:
         port: int = 0,
         *,
         host: str = "127.0.0.1",
-        start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        start: tuple[float, float, float] | None = None,
+        world: Any | None = None,
+        robot_radius_m: float = 0.1,
         imu_offset_rad: float = 0.0,
         odom_yaw_scale: float = 1.0,
         max_linear: float = 1.0,
@@ -178,7 +189,13 @@ class RosbridgeTestServer:
         self.host = "127.0.0.1" if host == "localhost" else host
         self._requested_port = port
         self.port: int | None = None
+        self.world = world
+        self.robot_radius_m = robot_radius_m
+        if start is None:
+            start = world.start_pose() if world is not None else (0.0, 0.0, 0.0)
         self.start_pose = start
+        #: the base is pushing into an obstacle of ``world`` (its wheels stall)
+        self.blocked = False
         self.imu_offset_rad = imu_offset_rad
         self.odom_yaw_scale = odom_yaw_scale
         self.max_linear = max_linear
@@ -332,6 +349,15 @@ class RosbridgeTestServer:
         self._w += max(-dw, min(dw, ang - self._w))
         if self.faults.stuck:
             self._v = self._w = 0.0
+        if self.world is not None and self._v != 0.0:
+            probe = list(self._truth)
+            _advance(probe, self._v, self._w, dt)
+            here = self.world.clearance(self._truth[0], self._truth[1])
+            there = self.world.clearance(probe[0], probe[1])
+            # pushing into a wall or an object: the wheels stall (odometry agrees)
+            self.blocked = there < self.robot_radius_m and there < here
+            if self.blocked:
+                self._v = 0.0
         v, w = self._v, self._w
         _advance(self._truth, v, w, dt)
         _advance(self._odom, v, w * self.odom_yaw_scale, dt)
@@ -578,8 +604,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=9090, help="0 picks a free port")
     parser.add_argument("--image-hz", type=float, default=5.0)
     parser.add_argument("--imu-offset-deg", type=float, default=0.0)
+    parser.add_argument("--world", choices=("none", "demo"), default="none",
+                        help="demo: the Limo emulator's demo room (walls and three objects "
+                             "that block the base; pair it with SyntheticViewSource)")
     args = parser.parse_args(argv)
-    server = RosbridgeTestServer(args.port, image_hz=args.image_hz,
+    world = None
+    if args.world == "demo":
+        from maconav.robots.limo.emulator import demo_world
+
+        world = demo_world()
+    server = RosbridgeTestServer(args.port, image_hz=args.image_hz, world=world,
                                  imu_offset_rad=math.radians(args.imu_offset_deg))
     try:
         server.start()
