@@ -1,0 +1,128 @@
+"""The indoor suites, ``scene:PATH``, and the rule-based stack on every scenario."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from maconav.config import RunConfig
+from maconav.eval.metrics import suite_metrics
+from maconav.master import MasterConfig
+from maconav.scenes.format import SceneError
+from maconav.scenes.generators import SCENARIOS
+from maconav.scenes.judge import SceneJudge
+from maconav.scenes.suites import (
+    SceneSuite,
+    find_suite,
+    register_indoor_suites,
+    resolve_suite,
+    run_scene_episode,
+    scenario_suite,
+    scene_suite,
+)
+from maconav.tasks.suites import get_suite, list_suites
+from maconav.types import Pose
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "my_lab.toml"
+NAMES = ["indoor-office", "indoor-lab", "indoor-home", "indoor-gym", "indoor-mixed"]
+
+
+def test_register_indoor_suites_is_idempotent() -> None:
+    assert register_indoor_suites() == NAMES
+    assert register_indoor_suites() == NAMES
+    assert set(NAMES) <= set(list_suites())
+    for name in NAMES:
+        suite = get_suite(name)
+        assert isinstance(suite, SceneSuite) and suite.cell_size == 0.5 and suite.description
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_suites_make_working_robots(name: str) -> None:
+    robot = find_suite(name).make_robot(3)
+    assert robot.reset() == Pose(x=0, y=0, theta=0)
+    assert isinstance(robot.judge, SceneJudge)
+    assert robot.env.mission == robot.env.episode.instruction
+    assert 3 <= len(robot.judge.key_points) <= 6
+    assert robot.step_m == 0.5
+
+
+def test_mixed_draws_every_scenario() -> None:
+    suite = scenario_suite("mixed")
+    env = suite.make_env()
+    seen = set()
+    for seed in range(16):
+        env.reset(seed=seed)
+        seen.add(env.episode.scenario)
+    assert seen == set(SCENARIOS)
+
+
+def test_scene_path_suite(tmp_path) -> None:
+    suite = resolve_suite(f"scene:{EXAMPLE}")
+    assert suite is not None and suite.name == f"scene:{EXAMPLE}"
+    assert "2 hand-written task(s)" in suite.description
+    env = suite.make_env()
+    env.reset(seed=0)
+    first = env.episode.instruction
+    env.reset(seed=1)
+    assert env.episode.instruction != first
+    env.reset(seed=2)
+    assert env.episode.instruction == first  # tasks in turn
+    assert resolve_suite("chain-3") is None
+    assert find_suite("chain-3").name == "chain-3"
+
+
+def test_scene_path_without_tasks_generates_instructions(tmp_path) -> None:
+    text = EXAMPLE.read_text(encoding="utf-8")
+    path = tmp_path / "no_tasks.toml"
+    path.write_text(text[: text.index("[[tasks]]")], encoding="utf-8")
+    suite = scene_suite(path)
+    assert "generated instructions" in suite.description
+    env = suite.make_env()
+    env.reset(seed=5)
+    assert env.episode.scene.name == "my lab" and len(env.episode.key_points) >= 3
+
+
+def test_a_broken_scene_path_fails_in_one_line() -> None:
+    broken = EXAMPLE.with_name("broken_overlap.toml")
+    with pytest.raises(SceneError) as err:
+        resolve_suite(f"scene:{broken}")
+    assert str(err.value) == f"{broken}: objects 'scope' and 'bin-1' overlap at (5, 3)"
+    with pytest.raises(SceneError, match="cannot read"):
+        resolve_suite("scene:/nonexistent/scene.toml")
+
+
+def _config(suite: str) -> RunConfig:
+    # a smaller budget keeps this fast; the benchmark uses the default one
+    return RunConfig(suite=suite, master=MasterConfig(max_steps_base=60,
+                                                      max_steps_per_subtask=40))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_rule_based_stack_runs_episodes(name: str) -> None:
+    suite = find_suite(name)
+    results = [run_scene_episode(_config(name), i, suite) for i in range(2)]
+    for result in results:
+        assert result.oracle_actions >= 2 and result.metrics.key_points >= 3
+        assert result.final_phase in ("DONE", "FAILED")
+        assert result.actions and result.metrics.NL == len(result.actions)
+    summary = suite_metrics([r.metrics for r in results])
+    assert summary.episodes == 2 and summary.SR is not None and summary.KPA is not None
+
+
+def test_rule_based_stack_on_the_example_scene() -> None:
+    suite = scene_suite(EXAMPLE)
+    result = run_scene_episode(RunConfig(suite=suite.name), 0, suite)
+    assert result.plan[:3] == ["door", "microscope", "sink"]  # what rules make of it
+    assert result.metrics.key_points == 5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_rule_based_stack_50_episodes(name: str) -> None:
+    suite = find_suite(name)
+    results = [run_scene_episode(RunConfig(suite=name), i, suite) for i in range(50)]
+    summary = suite_metrics([r.metrics for r in results])
+    print(f"\n{name}: SR={summary.SR:.3f} SPL={summary.SPL:.3f} KPA={summary.KPA:.3f} "
+          f"OSR={summary.OSR:.3f} NL={summary.NL:.1f}")
+    assert summary.episodes == 50
