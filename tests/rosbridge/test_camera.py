@@ -20,6 +20,7 @@ from maconav.robots.camera import (
     decode_image,
     encode_frame,
 )
+from maconav.robots.rosbridge import IMAGE
 from maconav.robots.rosbridge_server import heading_hue
 from maconav.types import Detection, Direction, Pose
 
@@ -266,3 +267,10 @@ def test_frames_from_the_rosbridge_image_topic(server) -> None:
         assert abs(hue - heading_hue(world)) <= 3
         assert view.yaw == pytest.approx(0.0, abs=0.01)
         assert robot.client.frames.frames_received >= 2
+        # the image stream flows only while a view is grabbed (on demand, the default)
+        time.sleep(0.1)
+        assert IMAGE not in server.subscriptions() and "/odom" in server.subscriptions()
+    with make_robot(server, client_options={"image_on_demand": False}) as robot:
+        time.sleep(0.1)
+        assert IMAGE in server.subscriptions()
+        assert robot.client.frames.frames_received >= 1

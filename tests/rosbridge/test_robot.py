@@ -209,6 +209,12 @@ def test_ctrl_c_mid_move_stops(server) -> None:
 
 def test_several_clients_in_one_process(server) -> None:
     # twisted's reactor runs once per process: closing a client must not stop it
+    def threads() -> list[str]:  # but the server's image-encoding executor
+        return sorted(t.name for t in threading.enumerate() if not t.name.startswith("asyncio"))
+
+    with make_robot(server, client_options={"image_topic": None}):
+        pass
+    before = threads()  # the reactor thread is up now
     for _ in range(3):
         with make_robot(server, client_options={"image_topic": None}) as robot:
             assert robot.reset() is not None
@@ -224,6 +230,7 @@ def test_several_clients_in_one_process(server) -> None:
     with make_robot(server) as robot:
         robot.reset()
         robot.client.frames.grab()  # images still flow to a fresh client
+    assert threads() == before  # no thread left behind by a client
 
 
 def test_no_server_is_a_clear_error_quickly() -> None:

@@ -80,6 +80,8 @@ class FrameSource(Protocol):
 
     def close(self) -> None: ...
 
+    # optional: ``idle()``, called after each capture (e.g. to unsubscribe a stream)
+
 
 @runtime_checkable
 class TurningRobot(Protocol):
@@ -328,7 +330,22 @@ class CameraViewSource:
         self.sleep = sleep
 
     def view(self, robot: TurningRobot, direction: Direction = Direction.FRONT) -> View:
-        """Grab one view in the present heading (no turn), labelled ``direction``."""
+        """Grab one view in the present heading (no turn), labelled ``direction`` — the
+        front view between panoramas."""
+        try:
+            return self._view(robot, direction)
+        finally:
+            self._idle()
+
+    def _idle(self) -> None:
+        idle = getattr(self.frames, "idle", None)
+        if callable(idle):
+            try:
+                idle()
+            except Exception as exc:  # noqa: BLE001 - the capture result matters more
+                log.debug("frame source idle(): %r", exc)
+
+    def _view(self, robot: TurningRobot, direction: Direction) -> View:
         frame = self.frames.grab()
         heading = robot.pose().theta
         detections = list(self.detector(frame)) if self.detector is not None else []
@@ -349,10 +366,12 @@ class CameraViewSource:
                     turns += 1
                     if self.settle_s > 0:
                         self.sleep(self.settle_s)
-                views.append(self.view(robot, direction))
+                views.append(self._view(robot, direction))
+            self._idle()
             robot.rotate_for_view(-1)  # face the start heading again
             turns += 1
         except BaseException:
+            self._idle()
             self._restore(robot, turns)
             raise
         return Views(pose=pose, views=views, turns_used=turns)

@@ -18,8 +18,8 @@ Two layers, like the serial adapter:
   distance with heading hold, ±90° on IMU yaw with absolute targets). The pose the
   agents see is dead reckoning of (odometry distance, IMU yaw), origin at ``reset()``.
   Views: by default one forward camera turned four times
-  (:class:`~maconav.robots.camera.CameraViewSource` on the image topic; no detections
-  unless you pass a detector).
+  (:class:`~maconav.robots.camera.CameraViewSource` on the image topic, subscribed only
+  while views are grabbed; no detections unless you pass a detector).
 
 Connection loss: when the websocket closes (rosbridge or the network went down) every
 call raises a :class:`~maconav.robots.base.RobotError` naming it at once; when the link
@@ -97,15 +97,32 @@ def twist(linear_mps: float, angular_radps: float) -> dict[str, Any]:
             "angular": {"x": 0.0, "y": 0.0, "z": float(angular_radps)}}
 
 
+class _TopicFrames(CallbackFrames):
+    """The image topic's frames: subscribes when grabbed, unsubscribes when idle."""
+
+    def __init__(self, client: RosbridgeClient, **options: Any) -> None:
+        super().__init__(**options)
+        self._client = client
+
+    def grab(self) -> Any:
+        self._client.image_subscription(True)
+        return super().grab()
+
+    def idle(self) -> None:
+        self._client.image_subscription(False)
+
+
 class RosbridgeClient:
     """The rosbridge link to a ROS 2 base: subscriptions, latest feedback, commands.
 
     Implements :class:`~maconav.robots.motion.MotionBase`. ``imu_topic=None`` uses the
     odometry yaw instead of an IMU; ``image_topic=None`` subscribes to no camera;
-    ``status_topic=None`` for robots without ``limo_msgs``. ``image_throttle_ms`` asks
-    rosbridge to send at most one image per that many milliseconds (it keeps the
-    wireless link light; views are grabbed fresh anyway). ``transport`` is roslibpy's
-    (``None``: its default, ``"twisted"``; or ``"asyncio"``).
+    ``status_topic=None`` for robots without ``limo_msgs``. Images: with
+    ``image_on_demand`` (the default) the image topic is subscribed only while a view is
+    being grabbed (a 640×480 JPEG stream is ~0.5–1 MB/s of JSON on the wireless link),
+    otherwise all the time; ``image_throttle_ms`` asks rosbridge for at most one image
+    per that many milliseconds. ``transport`` is roslibpy's (``None``: its default,
+    ``"twisted"``; or ``"asyncio"``).
     """
 
     def __init__(
@@ -119,6 +136,7 @@ class RosbridgeClient:
         image_topic: str | None = IMAGE,
         status_topic: str | None = STATUS,
         image_throttle_ms: int = 100,
+        image_on_demand: bool = True,
         max_age_s: float = 0.25,
         connect_timeout_s: float = 5.0,
         feedback_timeout_s: float = 3.0,
@@ -140,6 +158,9 @@ class RosbridgeClient:
                        "image": image_topic, "status": status_topic}
         self.max_age_s = max_age_s
         self.image_throttle_ms = image_throttle_ms
+        self.image_on_demand = image_on_demand
+        self._image_sub: Any | None = None
+        self._image_lock = threading.Lock()
         self.watchdog_s = watchdog_s
         self.max_odom_jump_m = max_odom_jump_m
         self.low_battery_v = low_battery_v
@@ -157,7 +178,8 @@ class RosbridgeClient:
         self.imu_messages = 0
         self.odom_jumps = 0
         #: the camera frames from ``image_topic`` (fed by the subscription)
-        self.frames = CallbackFrames(name=f"camera on {image_topic}", timeout_s=frame_timeout_s)
+        self.frames = _TopicFrames(self, name=f"camera on {image_topic}",
+                                   timeout_s=frame_timeout_s)
         #: (monotonic time, linear, angular) of every Twist published (or attempted)
         self.commands_sent: deque[tuple[float, float, float]] = deque(maxlen=5000)
         self.last_command: tuple[float, float] | None = None
@@ -228,10 +250,24 @@ class RosbridgeClient:
                                              **options))
             self._subs[-1].subscribe(self._on_status)
         if topics["image"]:
-            self._subs.append(roslibpy.Topic(ros, topics["image"], "sensor_msgs/CompressedImage",
+            self._image_sub = roslibpy.Topic(ros, topics["image"], "sensor_msgs/CompressedImage",
                                              throttle_rate=int(self.image_throttle_ms),
-                                             **options))
-            self._subs[-1].subscribe(self._on_image)
+                                             **options)
+            if not self.image_on_demand:
+                self._image_sub.subscribe(self._on_image)
+
+    def image_subscription(self, active: bool) -> None:
+        """Subscribe to (or, on demand, unsubscribe from) the image topic."""
+        topic = self._image_sub
+        if topic is None:
+            raise RobotError("no image topic configured (client_options['image_topic'])")
+        with self._image_lock:
+            if active and not topic.is_subscribed:
+                self.check_alive()
+                topic.subscribe(self._on_image)
+            elif not active and self.image_on_demand and topic.is_subscribed \
+                    and self.connected:
+                topic.unsubscribe()
 
     def wait_for_feedback(self, timeout_s: float) -> None:
         """Block (sleeping) until /odom (and /imu) have arrived; RobotError otherwise."""

@@ -322,6 +322,10 @@ class RosbridgeTestServer:
     def client_count(self) -> int:
         return len(self._clients)
 
+    def subscriptions(self) -> list[str]:
+        """The topics some client is subscribed to (sorted)."""
+        return sorted({t for c in list(self._clients) for t in c.subs})
+
     def drop(self) -> None:
         """Cut every open connection now (TCP abort), like a rosbridge crash."""
         loop = self._loop
