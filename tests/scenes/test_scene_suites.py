@@ -126,3 +126,15 @@ def test_rule_based_stack_50_episodes(name: str) -> None:
     print(f"\n{name}: SR={summary.SR:.3f} SPL={summary.SPL:.3f} KPA={summary.KPA:.3f} "
           f"OSR={summary.OSR:.3f} NL={summary.NL:.1f}")
     assert summary.episodes == 50
+
+
+def test_the_generic_runner_agrees_once_registered() -> None:
+    """With the suites in the registry, ``eval.runner.run_episode`` judges scene episodes
+    exactly as ``run_scene_episode`` does (same actions, metrics and L*)."""
+    from maconav.eval.runner import run_episode
+
+    register_indoor_suites()
+    config = _config("indoor-home")
+    a, b = run_episode(config, 1), run_scene_episode(config, 1)
+    assert a.actions == b.actions and a.oracle_actions == b.oracle_actions
+    assert a.deterministic()["metrics"] == b.deterministic()["metrics"]

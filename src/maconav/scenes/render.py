@@ -83,12 +83,13 @@ def render_episode(episode: Episode, tile: int = 24, caption: bool = True) -> Im
     if not caption:
         return image
     size = max(10, tile * 2 // 3)
-    lines = textwrap.wrap(episode.instruction, width=max(40, int(image.width / (size * 0.55))))
+    width = max(image.width, 44 * size)  # room for the legend under narrow scenes
+    lines = textwrap.wrap(episode.instruction, width=int(width / (size * 0.55)))
     lines.append("")
     lines += [f"{i}. {'[region] ' if k.kind == 'region' else ''}{k.phrase}  ({k.ref})"
               for i, k in enumerate(episode.key_points, start=1)]
     line_h = size + 4
-    out = Image.new("RGB", (image.width, image.height + line_h * len(lines) + 12),
+    out = Image.new("RGB", (width, image.height + line_h * len(lines) + 12),
                     (250, 250, 250))
     out.paste(image, (0, 0))
     text = ImageDraw.Draw(out)
