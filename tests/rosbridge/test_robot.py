@@ -83,8 +83,8 @@ def run_sequence(srv: RosbridgeTestServer, robot: RosbridgeRobot, n: int) -> dic
     pos_error = math.hypot(reported.x - truth.x, reported.y - truth.y)
     yaw_error = abs(angle_deg(reported.theta - truth.theta))
     print(f"\nrosbridge: {n} steps + {n} turns: worst step error {worst_step * 100:.2f} cm, "
-          f"worst turn error {worst_turn:.2f}°, final pose error {pos_error * 100:.2f} cm / "
-          f"{yaw_error:.2f}° (ground truth {truth.x:.3f}, {truth.y:.3f}, "
+          f"worst turn error {worst_turn:.2f}°, final pose error {pos_error * 100:.3f} cm / "
+          f"{yaw_error:.3f}° (ground truth {truth.x:.3f}, {truth.y:.3f}, "
           f"{math.degrees(truth.theta):.1f}°)")
     assert pos_error < 0.02 and yaw_error < 2.0
     return {"worst_step_cm": worst_step * 100, "worst_turn_deg": worst_turn,
@@ -96,14 +96,18 @@ def run_sequence(srv: RosbridgeTestServer, robot: RosbridgeRobot, n: int) -> dic
     pytest.param("default", marks=pytest.mark.slow)])
 def test_twenty_steps_and_twenty_turns(gains) -> None:
     driver = {"brisk": BRISK, "fast": FAST, "default": {}}[gains]
-    base = {"brisk": BRISK_BASE, "fast": FAST_BASE, "default": {}}[gains]
+    base = {"brisk": BRISK_BASE, "fast": FAST_BASE,
+            "default": dict(linear_accel=1.5, angular_accel=6.0, max_angular=3.0)}[gains]
     # the /odom heading drifts 5 % in turns (skid-steer wheels): the IMU must be used
+    rate = 25.0 if gains == "default" else 50.0  # the defaults, all of them
     with make_server(odom_yaw_scale=0.95, **base) as srv, make_robot(
-            srv, driver_options=driver, client_options={"image_topic": None}) as robot:
+            srv, driver_options=driver, rate_hz=rate,
+            client_options={"image_topic": None}) as robot:
         assert isinstance(robot, Robot)
         started = time.monotonic()
         run_sequence(srv, robot, 20)
-        print(f"({gains} gains at 50 Hz: 40 primitives in {time.monotonic() - started:.1f} s, "
+        elapsed = time.monotonic() - started
+        print(f"({gains} gains at {rate:.0f} Hz: 40 primitives in {elapsed:.1f} s, "
               f"{robot.client.odom_messages} /odom and {robot.client.imu_messages} /imu "
               "messages)")
 

@@ -45,6 +45,7 @@ transports (autobahn's txaio binds one framework per process).
 from __future__ import annotations
 
 import atexit
+import functools
 import logging
 import math
 import threading
@@ -147,7 +148,7 @@ class RosbridgeClient:
         frame_timeout_s: float = 3.0,
     ) -> None:
         try:
-            import roslibpy
+            import roslibpy  # type: ignore[import-untyped]
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise RobotError("the rosbridge adapter needs roslibpy: "
                              "pip install 'maconav[limo]'") from exc
@@ -286,7 +287,7 @@ class RosbridgeClient:
 
     def _missing(self) -> list[str]:
         with self._lock:
-            missing = [] if self._distance is not None else [self.topics["odom"]]
+            missing = [] if self._distance is not None else [str(self.topics["odom"])]
             if self.topics["imu"] and self._imu_yaw is None:
                 missing.append(str(self.topics["imu"]))
         return missing
@@ -591,6 +592,12 @@ def _abort(ros: Any) -> None:
         log.debug("aborting the rosbridge connection: %r", exc)
 
 
+def _close_at_exit(ref: weakref.ref[RosbridgeRobot]) -> None:
+    robot = ref()
+    if robot is not None:
+        robot.close()
+
+
 class RosbridgeRobot:
     """The Robot protocol on a ROS 2 base over rosbridge (an AgileX Limo by default).
 
@@ -637,8 +644,7 @@ class RosbridgeRobot:
         self._closed = False
         #: view turns spent by ``rotate_for_view`` (camera captures)
         self.view_turns = 0
-        ref = weakref.ref(self)
-        self._atexit = lambda: (r := ref()) is not None and r.close()
+        self._atexit = functools.partial(_close_at_exit, weakref.ref(self))
         atexit.register(self._atexit)
 
     # -- the Robot protocol ---------------------------------------------------------------

@@ -560,7 +560,7 @@ class RosbridgeTestServer:
         if service == "/rosapi/topics":
             values = {"topics": topics, "types": types}
         elif service == "/rosapi/topic_type":
-            values = {"type": dict(zip(topics, types, strict=True)).get(args.get("topic"), "")}
+            values = {"type": dict(zip(topics, types, strict=True)).get(str(args.get("topic")), "")}
         elif service == "/rosapi/get_time":
             stamp = _stamp()
             values = {"time": {"sec": stamp["sec"], "nanosec": stamp["nanosec"],
