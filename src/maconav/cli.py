@@ -7,6 +7,8 @@
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
     maconav run --robot limo-serial --port PATH         one episode on an AgileX Limo
     maconav limo-emulator [--mode M] [--noise B] …      a fake Limo base on a pty
+    maconav run --robot rosbridge --host H [--port P]   one episode over ROS 2 rosbridge
+    maconav rosbridge-server [--port P] [--world demo]  a simulated base behind rosbridge
 """
 
 from __future__ import annotations
@@ -92,13 +94,16 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", parents=[common], help="run one episode and print its trace")
     run.add_argument("--suite", help="suite name (default chain-3)")
     run.add_argument("--seed", type=_non_negative, help="episode seed (default 0)")
-    run.add_argument("--robot", choices=("minigrid", "limo-serial"), default="minigrid",
-                     help="minigrid (a suite episode, judged) or limo-serial (a real base)")
-    run.add_argument("--port", help="limo-serial: the base's serial device or a pty")
-    run.add_argument("--instruction", help="limo-serial: what to do (default: the demo "
+    run.add_argument("--robot", choices=("minigrid", "limo-serial", "rosbridge"),
+                     default="minigrid", help="minigrid (a suite episode, judged), or a "
+                     "real base: limo-serial or rosbridge (ROS 2)")
+    run.add_argument("--port", help="limo-serial: the serial device or a pty; rosbridge: "
+                                    "the websocket port (default 9090)")
+    run.add_argument("--host", help="rosbridge: the robot's address")
+    run.add_argument("--instruction", help="real robots: what to do (default: the demo "
                                            "room's three targets)")
     run.add_argument("--step", type=_positive, default=0.25,
-                     help="limo-serial: δ, metres per MoveForward (default 0.25)")
+                     help="real robots: δ, metres per MoveForward (default 0.25)")
 
     ev = sub.add_parser("eval", parents=[common], help="evaluate a suite")
     ev.add_argument("--suite", required=True, help="suite name, or babyai:<env id>")
@@ -117,6 +122,8 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("limo-emulator", add_help=False,
                    help="a fake Limo base on a pseudo-terminal (see --help)")
+    sub.add_parser("rosbridge-server", add_help=False,
+                   help="a simulated base behind a rosbridge websocket (see --help)")
     sub.add_parser("suites", help="list the registered suites")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
     cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
@@ -149,8 +156,8 @@ def _print_event(index: int, event: TraceEvent) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    if args.robot == "limo-serial":
-        return _run_limo(args)
+    if args.robot != "minigrid":
+        return _run_real(args)
     config = _config(args, suite=args.suite, seed_offset=args.seed, episodes=1)
     out = args.out or default_run_dir(config)
     metrics, results = run_suite(config, out, on_event=_print_event)
@@ -166,20 +173,36 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_limo(args: argparse.Namespace) -> int:
-    """One episode on a Limo base. No judge exists there: the trace and the outcome only."""
+def _run_real(args: argparse.Namespace) -> int:
+    """One episode on a real base. No judge exists there: the trace and the outcome only."""
     from maconav.eval.runner import run_on_robot
-    from maconav.robots.limo import LimoSerialRobot, SyntheticViewSource, demo_world
+    from maconav.robots.limo import SyntheticViewSource, demo_world
 
-    if not args.port:
-        raise ConfigError("--robot limo-serial needs --port (e.g. /dev/ttyTHS1, or the path "
-                          "maconav limo-emulator prints)")
     config = _config(args)
     instruction = args.instruction or ("go to the red chair, then go to the blue box, then "
                                        "go to the green plant")
-    # Views: the synthetic source over the demo room until a camera source is configured.
-    with LimoSerialRobot(args.port, step_m=args.step,
-                         view_source=SyntheticViewSource(demo_world())) as robot:
+    # Views: the synthetic source over the demo room. A camera has no semantic detector
+    # here, so the rule-based stack would see nothing (see docs/limo.md).
+    views = SyntheticViewSource(demo_world())
+    robot: Any
+    if args.robot == "limo-serial":
+        from maconav.robots.limo import LimoSerialRobot
+
+        if not args.port:
+            raise ConfigError("--robot limo-serial needs --port (e.g. /dev/ttyTHS1, or the "
+                              "path maconav limo-emulator prints)")
+        robot = LimoSerialRobot(args.port, step_m=args.step, view_source=views)
+    else:
+        from maconav.robots.rosbridge import RosbridgeRobot
+
+        if not args.host:
+            raise ConfigError("--robot rosbridge needs --host (the robot's address)")
+        try:
+            port = int(args.port or 9090)
+        except ValueError:
+            raise ConfigError(f"--port for rosbridge is a number, got {args.port!r}") from None
+        robot = RosbridgeRobot(args.host, port, step_m=args.step, view_source=views)
+    with robot:
         record = run_on_robot(config, robot, instruction,
                               on_event=lambda event: _print_event(0, event))
         pose = robot.pose()
@@ -293,6 +316,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from maconav.robots.limo.emulator import main as emulator_main
 
         return emulator_main(argv[1:])
+    if argv[:1] == ["rosbridge-server"]:
+        from maconav.robots.rosbridge_server import main as server_main
+
+        return server_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return _COMMANDS[args.command](args)
