@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -138,3 +139,14 @@ def test_the_generic_runner_agrees_once_registered() -> None:
     a, b = run_episode(config, 1), run_scene_episode(config, 1)
     assert a.actions == b.actions and a.oracle_actions == b.oracle_actions
     assert a.deterministic()["metrics"] == b.deterministic()["metrics"]
+
+
+def test_an_edited_scene_file_is_read_again(tmp_path) -> None:
+    path = tmp_path / "lab.toml"
+    path.write_text(EXAMPLE.read_text(encoding="utf-8"), encoding="utf-8")
+    assert scene_suite(path) is scene_suite(path)
+    broken = EXAMPLE.with_name("broken_overlap.toml").read_text(encoding="utf-8")
+    path.write_text(broken, encoding="utf-8")
+    os.utime(path, ns=(1, 10**18))
+    with pytest.raises(SceneError, match="overlap"):
+        scene_suite(path)

@@ -114,7 +114,7 @@ def scene_episodes(scene: Scene) -> EpisodeSource:
 
 
 @lru_cache(maxsize=32)
-def _file_suite(path: str) -> SceneSuite:
+def _file_suite(path: str, mtime_ns: int) -> SceneSuite:
     scene = load_scene(path)
     kind = f"{len(scene.tasks)} hand-written task(s)" if scene.tasks else \
         "generated instructions"
@@ -123,8 +123,13 @@ def _file_suite(path: str) -> SceneSuite:
 
 
 def scene_suite(path: str | Path) -> SceneSuite:
-    """The ``scene:PATH`` suite of a scene file (validated on first use)."""
-    return _file_suite(str(path))
+    """The ``scene:PATH`` suite of a scene file (validated when first asked for, and again
+    after the file changes)."""
+    try:
+        mtime = Path(path).stat().st_mtime_ns
+    except OSError:
+        mtime = -1  # load_scene names the problem
+    return _file_suite(str(path), mtime)
 
 
 def resolve_suite(name: str) -> SceneSuite | None:
