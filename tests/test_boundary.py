@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "maconav"
-FORBIDDEN_ROOTS = ("maconav.tasks", "maconav.eval", "minigrid", "gymnasium", "gym")
+FORBIDDEN_ROOTS = ("maconav.tasks", "maconav.eval", "maconav.scenes", "minigrid", "gymnasium",
+                   "gym")
 ROBOTS = "maconav.robots"
 ALLOWED_ROBOT_MODULES = {"maconav.robots", "maconav.robots.base"}
 

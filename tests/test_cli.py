@@ -21,6 +21,7 @@ METRIC_KEYS = {"suite", "episodes", "seed_offset", "NL", "NE", "SR", "OSR", "SPL
                "RA", "RSR", "MRA", "hit_rate", "collisions", "llm_calls_per_step",
                "prompt_tokens", "completion_tokens", "cost_usd", "wall_s"}
 TRACE_LINE = re.compile(r"t=\s*(\d+)\s+(\w+) → (\w+)\s+\[(\w+)\] ")
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "scenes"
 SECRETS = {"OPENAI_API_KEY": "sk-test-secret", "ANTHROPIC_API_KEY": "sk-ant-test-secret-42",
            "HF_TOKEN": "hf_testsecrettoken"}
 
@@ -194,6 +195,14 @@ ERRORS = {
     "non-positive LLM timeout": lambda d: ["run", "--llm", "mirror", "--llm-timeout", "0"],
     "unknown LLM role in config": lambda d: ["run", "--config", write(
         d / "c.toml", '[llm]\nbase_url = "mirror"\n[llm.roles.pilot]\nmodel = "m"\n')],
+    "overlapping objects in a scene file": lambda d: [
+        "run", "--suite", f"scene:{EXAMPLES / 'broken_overlap.toml'}"],
+    "unknown category in a scene file": lambda d: [
+        "eval", "--suite", f"scene:{EXAMPLES / 'broken_unknown_category.toml'}",
+        "--episodes", "1"],
+    "unreachable target in a scene file": lambda d: [
+        "run", "--suite", f"scene:{EXAMPLES / 'broken_unreachable.toml'}"],
+    "a scene file that does not exist": lambda d: ["run", "--suite", "scene:/nope.toml"],
     "unknown command": lambda d: ["fly"],
     "no command": lambda d: [],
     "eval without episodes": lambda d: ["eval", "--suite", "chain-3"],
@@ -288,3 +297,16 @@ def test_a_cassette_miss_in_replay_is_a_one_line_error_that_says_how_to_record(
                 "--out", str(tmp_path / "r")])
     line = assert_one_line_error(code, capsys.readouterr())
     assert "no recorded reply" in line and "'record' or 'auto'" in line
+
+
+def test_the_indoor_suites_are_listed_and_run(tmp_path, capsys) -> None:
+    assert cli(["suites"]) == 0
+    listed = capsys.readouterr().out
+    for name in ("indoor-office", "indoor-lab", "indoor-home", "indoor-gym", "indoor-mixed",
+                 "scene:PATH"):
+        assert name in listed
+    scene = f"scene:{EXAMPLES / 'my_lab.toml'}"
+    assert cli(["eval", "--suite", scene, "--episodes", "1", "--json",
+                "--out", str(tmp_path / "lab")]) == 0
+    data = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert data["suite"] == scene and data["episodes"] == 1

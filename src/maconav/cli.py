@@ -295,6 +295,7 @@ def _cmd_suites(args: argparse.Namespace) -> int:
     for name in list_suites():
         print(f"{name:16} {get_suite(name).description}")
     print(f"{'babyai:<env id>':16} any BabyAI level whose missions only need go-to")
+    print(f"{'scene:PATH':16} the tasks of a scene file (docs/scenes.md)")
     return 0
 
 

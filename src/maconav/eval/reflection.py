@@ -24,7 +24,7 @@ from __future__ import annotations
 from maconav.agents.reflection import DEAD_END, TRANSPARENT
 from maconav.eval.metrics import ReflectionCounts
 from maconav.robots.minigrid import DIR_VEC, MiniGridJudge
-from maconav.tasks.oracle import Oracle
+from maconav.tasks.oracle import Oracle, oracle_for
 from maconav.types import Action, EpisodeRecord, StepRecord
 
 
@@ -58,7 +58,7 @@ def _true_hazard(t: int, judge: MiniGridJudge) -> str | None:
 
 def reflection_counts(record: EpisodeRecord, judge: MiniGridJudge) -> ReflectionCounts:
     """Tally one episode's reflection events against ground truth."""
-    oracle = Oracle(judge)
+    oracle = oracle_for(judge)
     flagged = real = retrievals = relevant = cleared = 0
     first_trigger: dict[int, int] = {}
     for t, step in enumerate(record.steps):

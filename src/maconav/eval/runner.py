@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import platform
+import re
 import subprocess
 import time
 from collections.abc import Callable
@@ -186,7 +187,8 @@ def _git_sha() -> str | None:
 
 def default_run_dir(config: RunConfig, root: str | Path = "runs") -> Path:
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
-    return Path(root) / f"{stamp}-{config.suite.replace(':', '_')}-{config.ablation}"
+    suite = re.sub(r"[^A-Za-z0-9.-]+", "_", config.suite)  # scene:PATH has slashes
+    return Path(root) / f"{stamp}-{suite}-{config.ablation}"
 
 
 class RunWriter:

@@ -228,7 +228,11 @@ class MiniGridRobot:
             self.env.reset(seed=self.seed)
         check_navigable(self.env)
         # The judge flattens the mission; pickup/open/putnext missions raise here.
-        self._judge = MiniGridJudge(self.env, self.step_m, self.stop_required)
+        # an environment with its own notion of key points (scenes: regions are entered,
+        # not faced) brings its own judge
+        make_judge = getattr(self.env, "make_judge", None)
+        self._judge = (make_judge(self.step_m, self.stop_required) if make_judge is not None
+                       else MiniGridJudge(self.env, self.step_m, self.stop_required))
         self._rng = np.random.default_rng([self.seed, 0x6D61])  # perception noise, seeded
         self._over = False
         return self.pose()

@@ -49,7 +49,14 @@ def _cells(judge: MiniGridJudge) -> tuple[set[tuple[int, int]], set[tuple[int, i
 
 def shortest_plan(judge: MiniGridJudge) -> list[Action]:
     """The actions of one shortest successful episode from the judge's start state."""
-    return Oracle(judge).plan((judge.start_pos[0], judge.start_pos[1], judge.start_dir), 0)
+    return oracle_for(judge).plan((judge.start_pos[0], judge.start_pos[1], judge.start_dir),
+                                  0)
+
+
+def oracle_for(judge: MiniGridJudge) -> Oracle:
+    """The judge's own oracle if it has one (scenes: regions), else the go-to oracle."""
+    make = getattr(judge, "make_oracle", None)
+    return make() if make is not None else Oracle(judge)
 
 
 class Oracle:

@@ -23,6 +23,7 @@ from maconav.tasks.hazards import HazardLevel
 from maconav.tasks.levels import ChainLevel
 
 BABYAI_PREFIX = "babyai:"
+SCENE_PREFIX = "scene:"
 _PROBE_SEEDS = (0, 1, 2)
 
 
@@ -64,7 +65,22 @@ def register_suite(suite: Suite) -> Suite:
 
 
 def list_suites() -> list[str]:
+    _load_scene_suites()
     return list(_REGISTRY)
+
+
+_scenes_loaded = False
+
+
+def _load_scene_suites() -> None:
+    """The indoor suites, registered on first use: ``maconav.scenes`` imports this module,
+    so registering them at import time would be circular."""
+    global _scenes_loaded
+    if not _scenes_loaded:
+        _scenes_loaded = True
+        from maconav.scenes.suites import register_indoor_suites
+
+        register_indoor_suites()
 
 
 def _babyai_env(env_id: str) -> Callable[[], MiniGridEnv]:
@@ -90,13 +106,24 @@ def _babyai_suite(env_id: str) -> Suite:
 
 
 def get_suite(name: str) -> Suite:
-    """Look a suite up by name; ``babyai:<env id>`` works for any go-to BabyAI level."""
+    """Look a suite up by name; ``babyai:<env id>`` works for any go-to BabyAI level and
+    ``scene:PATH`` for a scene file (docs/scenes.md)."""
+    _load_scene_suites()
     if name in _REGISTRY:
         return _REGISTRY[name]
     if name.startswith(BABYAI_PREFIX):
         return _babyai_suite(name[len(BABYAI_PREFIX):])
+    if name.startswith(SCENE_PREFIX):
+        from maconav.scenes.format import SceneError
+        from maconav.scenes.suites import scene_suite
+
+        try:
+            return scene_suite(name[len(SCENE_PREFIX):])
+        except SceneError as exc:
+            raise UnknownSuiteError(str(exc)) from None
     known = ", ".join(sorted(_REGISTRY))
-    raise UnknownSuiteError(f"unknown suite {name!r}; known suites: {known}, or babyai:<env id>")
+    raise UnknownSuiteError(f"unknown suite {name!r}; known suites: {known}, "
+                            "babyai:<env id> or scene:PATH")
 
 
 register_suite(Suite("babyai-gotoseq", "BabyAI-GoToSeq-v0: sequences of go-to clauses, 3×3 rooms",
