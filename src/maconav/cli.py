@@ -71,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maconav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     common = _Parser(add_help=False)
-    common.add_argument("--config", help="TOML run configuration (see docs/configuration)")
+    common.add_argument("--config", help="TOML run configuration (see docs/configuration.md)")
     common.add_argument("--out", type=Path, help="run directory (default runs/<run id>)")
     common.add_argument("--ablation", help=f"one of: {', '.join(sorted(ABLATIONS))}")
     llm = common.add_argument_group("LLM backends (default: rule-based agents, no model)")
