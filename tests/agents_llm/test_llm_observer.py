@@ -17,16 +17,20 @@ from maconav.types import Action, Detection, Direction, Pose, SceneDescription, 
 BALL = RuleBasedPlanner().decompose("go to the red ball", []).subtasks[0]
 
 
+PNG = b"\x89PNG\r\n\x1a\n"  # magic bytes: the media type is read from them
+JPEG = b"\xff\xd8\xff\xe0"
+
+
 def views(images: bool = False) -> Views:
     """At the origin facing +x: a red ball 2 m ahead, a blue key ahead-left, a door right."""
     front = View(direction=Direction.FRONT, yaw=0.0, free=[(1.0, 0.0)],
                  detections=[Detection(label="ball", color="red", forward=2, left=0),
                              Detection(label="key", color="blue", forward=1, left=1)],
-                 rgb_png=b"front" if images else None)
+                 rgb_png=PNG + b"front" if images else None)
     right = View(direction=Direction.RIGHT, yaw=-math.pi / 2,
                  detections=[Detection(label="door", color="grey", state="closed", forward=2,
                                        left=0)],
-                 rgb_png=b"right" if images else None)
+                 rgb_png=JPEG + b"right" if images else None)
     return Views(pose=Pose(x=0, y=0, theta=0), views=[front, right])
 
 
@@ -73,7 +77,8 @@ def test_vision_sends_the_images_by_absolute_heading(ledger: CallLedger) -> None
     backend = ScriptedBackend([reply(summary="", relevant=[], target=-1)])
     LLMObserver(backend, ledger, vision=True).describe(views(images=True), BALL)
     user = backend.requests[0].messages[1]
-    assert [image.data for image in user.images()] == [b"front", b"right"]
+    assert [image.data for image in user.images()] == [PNG + b"front", JPEG + b"right"]
+    assert [image.media_type for image in user.images()] == ["image/png", "image/jpeg"]
     assert "Images: 1 at heading 0°, 2 at heading 270°" in user.text()
 
 

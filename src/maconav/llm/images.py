@@ -24,6 +24,19 @@ if TYPE_CHECKING:
     from PIL import Image
 
 
+def encoded_image(data: bytes) -> ImagePart:
+    """An already encoded PNG or JPEG (e.g. a ``View.rgb_png``), typed by its magic bytes.
+
+    >>> encoded_image(b"\\xff\\xd8\\xff\\xe0rest").media_type
+    'image/jpeg'
+    """
+    if data.startswith(b"\x89PNG\r\n\x1a\n"):
+        return ImagePart(data=data, media_type="image/png")
+    if data.startswith(b"\xff\xd8\xff"):
+        return ImagePart(data=data, media_type="image/jpeg")
+    raise ValueError("not a PNG or JPEG image (unknown magic bytes)")
+
+
 def data_uri(part: ImagePart) -> str:
     """``data:<media type>;base64,<bytes>``, as OpenAI's ``image_url`` takes it.
 

@@ -29,7 +29,8 @@ from maconav.agents.llm.schemas import Answer, Short, one_of
 from maconav.agents.observation import SemanticObserver
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
-from maconav.llm.types import Decoding, ImagePart, Message
+from maconav.llm.images import encoded_image
+from maconav.llm.types import Decoding, Message
 from maconav.types import Landmark, SceneDescription, Subtask, Views
 
 _MAX_RELEVANT = 8
@@ -94,7 +95,7 @@ class LLMObserver:
             # by absolute heading, so that a turn in place shows the same four pictures
             shots = sorted((round(math.degrees(v.yaw)) % 360, v.rgb_png) for v in views.views
                            if v.rgb_png is not None)
-            images = [(deg, ImagePart(data=png, media_type="image/png")) for deg, png in shots]
+            images = [(deg, encoded_image(data)) for deg, data in shots]
         lines = [f"[{i}] {_phrase(lm)} at {point(lm.x, lm.y)}" for i, lm in enumerate(detections)]
         spec = subtask.landmark if subtask is not None else None
         return load_prompt("observer").render(
