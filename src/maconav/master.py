@@ -14,7 +14,7 @@ the last subtask done, the Master itself sends Stop.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import TypeVar
@@ -157,7 +157,7 @@ class Master:
 
     # -- the loop ----------------------------------------------------------------------------
 
-    def run(self, robot: Robot, instruction: str) -> Iterator[TraceEvent]:
+    def run(self, robot: Robot, instruction: str) -> Generator[TraceEvent, None, EpisodeRecord]:
         """Run one episode on a reset robot, yielding each transition as it happens.
 
         The finished ``EpisodeRecord`` is the generator's return value; use
