@@ -224,10 +224,8 @@ def _tasks(scene: Scene, m: SceneMap) -> Iterator[str]:
         for j, target in enumerate(task.targets):
             where = f"tasks[{i}].targets[{j}]"
             try:
-                if target.ref in m.objects:
-                    pass
-                else:
-                    m.region_cells(target.ref)
+                if target.ref not in m.objects:
+                    m.region_cells(target.ref)  # raises KeyError for an unknown region
             except KeyError:
                 yield (f"{where}: {target.ref!r} is no object id, room:<name>, region:<name> or "
                        "doorway:<x>,<y> of the scene")
