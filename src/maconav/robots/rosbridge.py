@@ -44,27 +44,24 @@ transports (autobahn's txaio binds one framework per process).
 
 from __future__ import annotations
 
-import atexit
-import functools
 import logging
 import math
 import threading
 import time
-import weakref
 from collections import deque
 from collections.abc import Callable
 from typing import Any
 
 from maconav.robots.base import RobotError
 from maconav.robots.camera import CallbackFrames, CameraViewSource
+from maconav.robots.driven import DrivenRobot
 from maconav.robots.motion import (
     ClosedLoopDriver,
     DeadReckoning,
     OdometrySample,
     unwrap_angle,
-    wrap_angle,
 )
-from maconav.types import Action, ActionOutcome, OutcomeStatus, Pose, Views
+from maconav.types import Pose
 
 log = logging.getLogger(__name__)
 
@@ -592,13 +589,7 @@ def _abort(ros: Any) -> None:
         log.debug("aborting the rosbridge connection: %r", exc)
 
 
-def _close_at_exit(ref: weakref.ref[RosbridgeRobot]) -> None:
-    robot = ref()
-    if robot is not None:
-        robot.close()
-
-
-class RosbridgeRobot:
+class RosbridgeRobot(DrivenRobot):
     """The Robot protocol on a ROS 2 base over rosbridge (an AgileX Limo by default).
 
     ``RosbridgeRobot("192.168.1.10", 9090, step_m=0.25)``. Topics and link options go
@@ -610,6 +601,8 @@ class RosbridgeRobot:
     ``detector`` and ``camera_options``). ``close()`` always sends a zero Twist when the
     link allows and ends the roslibpy client.
     """
+
+    NO_VIEWS = "keep client_options['image_topic'] set for the camera, or pass view_source=..."
 
     def __init__(
         self,
@@ -626,119 +619,21 @@ class RosbridgeRobot:
     ) -> None:
         if not 20.0 <= rate_hz <= 50.0:
             raise ValueError(f"stream commands at 20–50 Hz, got {rate_hz}")
-        self.step_m = step_m
-        self.client = RosbridgeClient(host, port, **(client_options or {}))
-        options = {"max_age_s": self.client.max_age_s, **(driver_options or {})}
+        client = RosbridgeClient(host, port, **(client_options or {}))
+        options = {"max_age_s": client.max_age_s, **(driver_options or {})}
         try:
-            self.driver = ClosedLoopDriver(self.client, step_m=step_m, rate_hz=rate_hz,
-                                           **options)
+            driver = ClosedLoopDriver(client, step_m=step_m, rate_hz=rate_hz, **options)
         except BaseException:
-            self.client.close()
+            client.close()
             raise
-        if view_source is None and self.client.topics["image"]:
-            view_source = CameraViewSource(self.client.frames, detector=detector,
+        if view_source is None and client.topics["image"]:
+            view_source = CameraViewSource(client.frames, detector=detector,
                                            **(camera_options or {}))
-        self.view_source = view_source
-        self._reset = False
-        self._over = False
-        self._closed = False
-        #: view turns spent by ``rotate_for_view`` (camera captures)
-        self.view_turns = 0
-        self._atexit = functools.partial(_close_at_exit, weakref.ref(self))
-        atexit.register(self._atexit)
+        super().__init__(client, driver, step_m, view_source)
 
-    # -- the Robot protocol ---------------------------------------------------------------
-
-    def reset(self) -> Pose:
-        """Stop, check the base, and make the present pose the odometry origin."""
-        self._require_open()
-        self.client.check_health()
-        self.driver.stop()
-        pose = self.client.reset_pose()
-        self.driver.reset_heading()
-        self._reset, self._over = True, False
-        return pose
-
-    def pose(self) -> Pose:
-        self._require_reset()
-        return self.client.pose()
-
-    def observe(self) -> Views:
-        """Four cardinal views (no navigation step consumed; a camera turns 4 times)."""
-        self._require_reset()
-        if self.view_source is None:
-            raise RobotError(
-                "RosbridgeRobot has no view source: keep client_options['image_topic'] "
-                "set for the camera, or pass view_source=...")
-        views = self.view_source.capture(self)
-        if [v.direction.value for v in views.views] != ["front", "right", "back", "left"]:
-            raise RobotError("the view source must return front, right, back, left views")
-        return views
-
-    def execute(self, action: Action) -> ActionOutcome:
-        self._require_reset()
-        if self._over:
-            return ActionOutcome(action=action, status=OutcomeStatus.EPISODE_OVER,
-                                 pose=self.client.pose())
-        action = Action(action)
-        if action is Action.STOP:
-            self.driver.stop()
-            self._over = True
-            status = OutcomeStatus.STOPPED
-        elif action in (Action.TURN_LEFT, Action.TURN_RIGHT):
-            self._turn(1 if action is Action.TURN_LEFT else -1)
-            status = OutcomeStatus.TURNED
-        else:
-            self.client.check_health()
-            status = self.driver.forward().status
-        return ActionOutcome(action=action, status=status, pose=self.client.pose())
-
-    def rotate_for_view(self, direction: int) -> None:
-        """Turn 90° in place for a camera capture (not a navigation action)."""
-        self._require_reset()
-        self._turn(direction)
-        self.view_turns += 1
-
-    def close(self) -> None:
-        """Zero Twist (if the link allows), then end the client. Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self._atexit)
-        self.client.close()
-
-    def __enter__(self) -> RosbridgeRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    # -- internals ------------------------------------------------------------------------
-
-    def _turn(self, direction: int) -> None:
-        self.client.check_health()
-        if self.client.motion_mode() == MODE_ACKERMANN:
-            raise RobotError(
-                "the Limo is in Ackermann mode, which cannot turn in place: TurnLeft/"
-                "TurnRight need four-wheel differential or mecanum mode (switch the "
-                "mode on the robot, then reset)")
-        self.driver.turn(direction)
-
-    def _require_open(self) -> None:
-        if self._closed:
-            raise RobotError("the robot is closed")
-
-    def _require_reset(self) -> None:
-        self._require_open()
-        if not self._reset:
-            raise RobotError("reset() the robot first")
-
-    @property
-    def heading_error_rad(self) -> float:
-        """How far the measured yaw is from the driver's absolute target heading."""
-        sample = self.client.odometry()
-        target = self.driver.target_yaw
-        return 0.0 if target is None else wrap_angle(sample.yaw_rad - target)
+    def _in_ackermann(self) -> bool:
+        # the client's close() sends the last zero Twist, so no _stop_link here
+        return bool(self.client.motion_mode() == MODE_ACKERMANN)
 
 
 __all__ = ["RosbridgeClient", "RosbridgeRobot", "quaternion_yaw", "twist"]

@@ -27,17 +27,16 @@ In-place turns are refused in Ackermann mode (the base cannot do them).
 
 from __future__ import annotations
 
-import atexit
 import logging
 import math
 import threading
 import time
-import weakref
 from collections import deque
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 from maconav.robots.base import RobotError
+from maconav.robots.driven import DrivenRobot
 from maconav.robots.limo.protocol import (
     BAUDRATE,
     FATAL_ERRORS,
@@ -54,8 +53,8 @@ from maconav.robots.limo.protocol import (
     describe_errors,
     encode,
 )
-from maconav.robots.motion import ClosedLoopDriver, DeadReckoning, OdometrySample, wrap_angle
-from maconav.types import Action, ActionOutcome, OutcomeStatus, Pose, Views
+from maconav.robots.motion import ClosedLoopDriver, DeadReckoning, OdometrySample
+from maconav.types import Pose, Views
 
 log = logging.getLogger(__name__)
 
@@ -410,7 +409,7 @@ class LimoSerialClient:
             pass
 
 
-class LimoSerialRobot:
+class LimoSerialRobot(DrivenRobot):
     """The Robot protocol on an AgileX Limo over its serial port.
 
     ``LimoSerialRobot("/dev/ttyTHS1", step_m=0.25, view_source=...)``. Driver gains and
@@ -418,6 +417,9 @@ class LimoSerialRobot:
     :class:`~maconav.robots.motion.ClosedLoopDriver`); link options with
     ``client_options`` (see :class:`LimoSerialClient`).
     """
+
+    NO_VIEWS = ("pass view_source=... (the emulator's SyntheticViewSource, or a camera "
+                "source implementing ViewSource)")
 
     def __init__(
         self,
@@ -431,116 +433,23 @@ class LimoSerialRobot:
     ) -> None:
         if not 20.0 <= rate_hz <= 50.0:
             raise ValueError(f"stream commands at 20–50 Hz, got {rate_hz}")
-        self.step_m = step_m
-        self.view_source = view_source
-        self.client = LimoSerialClient(port, **(client_options or {}))
-        options = {"max_age_s": self.client.max_age_s, **(driver_options or {})}
-        self.driver = ClosedLoopDriver(self.client, step_m=step_m, rate_hz=rate_hz, **options)
-        self._reset = False
-        self._over = False
-        self._closed = False
-        #: view turns spent by ``rotate_for_view`` (camera captures)
-        self.view_turns = 0
-        ref = weakref.ref(self)
-        self._atexit = lambda: (r := ref()) is not None and r.close()
-        atexit.register(self._atexit)
+        client = LimoSerialClient(port, **(client_options or {}))
+        options = {"max_age_s": client.max_age_s, **(driver_options or {})}
+        driver = ClosedLoopDriver(client, step_m=step_m, rate_hz=rate_hz, **options)
+        super().__init__(client, driver, step_m, view_source)
 
-    # -- the Robot protocol ---------------------------------------------------------------
-
-    def reset(self) -> Pose:
-        """Stop, check the base, and make the present pose the odometry origin."""
+    def _check_link(self) -> None:
         self.client.check_alive()
-        self.client.check_health()
-        self.driver.stop()
-        pose = self.client.reset_pose()
-        self.driver.reset_heading()
-        self._reset, self._over = True, False
-        return pose
 
-    def pose(self) -> Pose:
-        self._require_reset()
-        return self.client.pose()
+    def _in_ackermann(self) -> bool:
+        return bool(self.client.motion_mode() is MotionMode.ACKERMANN)
 
-    def observe(self) -> Views:
-        """Four cardinal views from the view source (no navigation step consumed)."""
-        self._require_reset()
-        if self.view_source is None:
-            raise RobotError(
-                "LimoSerialRobot has no view source: pass view_source=... (the emulator's "
-                "SyntheticViewSource, or a camera source implementing ViewSource)")
-        views = self.view_source.capture(self)
-        if [v.direction.value for v in views.views] != ["front", "right", "back", "left"]:
-            raise RobotError("the view source must return front, right, back, left views")
-        return views
-
-    def execute(self, action: Action) -> ActionOutcome:
-        self._require_reset()
-        if self._over:
-            return ActionOutcome(action=action, status=OutcomeStatus.EPISODE_OVER,
-                                 pose=self.client.pose())
-        action = Action(action)
-        if action is Action.STOP:
-            self.driver.stop()
-            self._over = True
-            status = OutcomeStatus.STOPPED
-        elif action in (Action.TURN_LEFT, Action.TURN_RIGHT):
-            self._turn(1 if action is Action.TURN_LEFT else -1)
-            status = OutcomeStatus.TURNED
-        else:
-            self.client.check_health()
-            status = self.driver.forward().status
-        return ActionOutcome(action=action, status=status, pose=self.client.pose())
-
-    def rotate_for_view(self, direction: int) -> None:
-        """Turn 90° in place for a camera capture (not a navigation action)."""
-        self._require_reset()
-        self._turn(direction)
-        self.view_turns += 1
-
-    def close(self) -> None:
-        """Always leaves the base stopped (best effort if the link is gone). Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self._atexit)
+    def _stop_link(self) -> None:
         try:
             if self.client._fault is None and not self.client._closed:
                 self.client.stop()
         except Exception:  # noqa: BLE001 - closing must not fail; the client retries zero
-            pass
-        finally:
-            self.client.close()
-
-    def __enter__(self) -> LimoSerialRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    # -- internals ------------------------------------------------------------------------
-
-    def _turn(self, direction: int) -> None:
-        self.client.check_health()
-        mode = self.client.motion_mode()
-        if mode is MotionMode.ACKERMANN:
-            raise RobotError(
-                "the Limo is in Ackermann mode, which cannot turn in place: TurnLeft/"
-                "TurnRight need four-wheel differential or mecanum mode (switch the "
-                "mode on the robot, then reset)")
-        self.driver.turn(direction)
-
-    def _require_reset(self) -> None:
-        if self._closed:
-            raise RobotError("the robot is closed")
-        if not self._reset:
-            raise RobotError("reset() the robot first")
-
-    @property
-    def heading_error_rad(self) -> float:
-        """How far the measured yaw is from the driver's absolute target heading."""
-        sample = self.client.odometry()
-        target = self.driver.target_yaw
-        return 0.0 if target is None else wrap_angle(sample.yaw_rad - target)
+            log.debug("no zero command on close: the link is gone", exc_info=True)
 
 
 __all__ = ["ErrorBits", "LimoSerialClient", "LimoSerialRobot", "ViewSource"]
