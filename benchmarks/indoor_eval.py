@@ -16,19 +16,20 @@ import time
 
 from maconav.config import RunConfig
 from maconav.eval.metrics import suite_metrics
-from maconav.scenes.judge import scene_shortest_plan
-from maconav.scenes.suites import find_suite, run_scene_episode
+from maconav.eval.runner import run_episode
+from maconav.tasks.oracle import shortest_plan
+from maconav.tasks.suites import get_suite
 
 SUITES = ["indoor-office", "indoor-lab", "indoor-home", "indoor-gym", "indoor-mixed"]
 
 
 def oracle_successes(name: str, episodes: int) -> int:
-    suite = find_suite(name)
+    suite = get_suite(name)
     ok = 0
     for seed in range(episodes):
         robot = suite.make_robot(seed)
         robot.reset()
-        for action in scene_shortest_plan(robot.judge):
+        for action in shortest_plan(robot.judge):
             robot.execute(action)
         ok += robot.judge.report().success
     return ok
@@ -44,10 +45,8 @@ def main() -> None:
           f"{'L*':>6} {'parsed':>9} {'s/ep':>5}")
     for name in args.suite or SUITES:
         ok = oracle_successes(name, args.oracle) if args.oracle else 0
-        suite = find_suite(name)
         started = time.perf_counter()
-        results = [run_scene_episode(RunConfig(suite=name), i, suite)
-                   for i in range(args.episodes)]
+        results = [run_episode(RunConfig(suite=name), i) for i in range(args.episodes)]
         seconds = (time.perf_counter() - started) / max(1, args.episodes)
         m = suite_metrics([r.metrics for r in results])
         plan = sum(len(r.plan) for r in results) / len(results)

@@ -5,12 +5,13 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from maconav.robots.minigrid import MiniGridRobot
 from maconav.scenes.episode import episode_from_task
 from maconav.scenes.format import parse_scene
-from maconav.scenes.judge import SceneRobot, scene_shortest_plan
 from maconav.scenes.load import SceneEnv
 from maconav.scenes.objects import CATEGORIES
 from maconav.scenes.validate import first_problem
+from maconav.tasks.oracle import shortest_plan
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "scenes.md"
 
@@ -23,9 +24,9 @@ def test_the_complete_example_validates_and_runs() -> None:
     scene = parse_scene(_blocks()[0], "toml", source="docs/scenes.md")
     assert first_problem(scene) is None
     episode = episode_from_task(scene, scene.tasks[0])
-    robot = SceneRobot(SceneEnv(episode), seed=0, cell_size=scene.cell_size)
+    robot = MiniGridRobot(SceneEnv(episode), seed=0, cell_size=scene.cell_size)
     robot.reset()
-    for action in scene_shortest_plan(robot.judge):
+    for action in shortest_plan(robot.judge):
         robot.execute(action)
     assert robot.judge.report().success
 

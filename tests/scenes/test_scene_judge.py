@@ -14,14 +14,12 @@ from maconav.scenes.generators import SCENARIOS
 from maconav.scenes.judge import (
     SceneJudge,
     SceneOracle,
-    SceneRobot,
-    scene_shortest_plan,
 )
 from maconav.scenes.layout import SceneMap
 from maconav.scenes.load import SceneEnv
 from maconav.scenes.objects import CATEGORIES, SceneDoor, SceneThing, Window
 from maconav.scenes.suites import scenario_suite
-from maconav.tasks.oracle import Oracle
+from maconav.tasks.oracle import Oracle, shortest_plan
 from maconav.types import Action
 
 F, L, R, S = Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.STOP
@@ -29,7 +27,7 @@ F, L, R, S = Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.ST
 
 def run_oracle(robot: MiniGridRobot) -> tuple[list[Action], bool]:
     robot.reset()
-    plan = scene_shortest_plan(robot.judge)
+    plan = shortest_plan(robot.judge)
     for action in plan:
         robot.execute(action)
     report = robot.judge.report()
@@ -62,8 +60,8 @@ def _episode(scene: Scene, start: tuple[int, int], facing: str,
     return episode_from_task(scene, task)
 
 
-def _robot(episode: Episode) -> SceneRobot:
-    robot = SceneRobot(SceneEnv(episode), seed=0, cell_size=episode.scene.cell_size)
+def _robot(episode: Episode) -> MiniGridRobot:
+    robot = MiniGridRobot(SceneEnv(episode), seed=0, cell_size=episode.scene.cell_size)
     robot.reset()
     return robot
 
@@ -119,7 +117,7 @@ def test_scene_oracle_equals_tasks_oracle_without_regions() -> None:
 def test_the_hand_written_scene_runs(my_lab: Scene) -> None:
     for task in my_lab.tasks:
         episode = episode_from_task(my_lab, task)
-        _, ok = run_oracle(SceneRobot(SceneEnv(episode), seed=0, cell_size=0.5))
+        _, ok = run_oracle(MiniGridRobot(SceneEnv(episode), seed=0, cell_size=0.5))
         assert ok
 
 

@@ -9,20 +9,13 @@ import pytest
 
 from maconav.config import RunConfig
 from maconav.eval.metrics import suite_metrics
+from maconav.eval.runner import run_episode
 from maconav.master import MasterConfig
 from maconav.scenes.format import SceneError
 from maconav.scenes.generators import SCENARIOS
 from maconav.scenes.judge import SceneJudge
-from maconav.scenes.suites import (
-    SceneSuite,
-    find_suite,
-    register_indoor_suites,
-    resolve_suite,
-    run_scene_episode,
-    scenario_suite,
-    scene_suite,
-)
-from maconav.tasks.suites import get_suite, list_suites
+from maconav.scenes.suites import register_indoor_suites, scenario_suite, scene_suite
+from maconav.tasks.suites import UnknownSuiteError, get_suite, list_suites
 from maconav.types import Pose
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "my_lab.toml"
@@ -35,12 +28,12 @@ def test_register_indoor_suites_is_idempotent() -> None:
     assert set(NAMES) <= set(list_suites())
     for name in NAMES:
         suite = get_suite(name)
-        assert isinstance(suite, SceneSuite) and suite.cell_size == 0.5 and suite.description
+        assert suite.cell_size == 0.5 and suite.description
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_suites_make_working_robots(name: str) -> None:
-    robot = find_suite(name).make_robot(3)
+    robot = get_suite(name).make_robot(3)
     assert robot.reset() == Pose(x=0, y=0, theta=0)
     assert isinstance(robot.judge, SceneJudge)
     assert robot.env.mission == robot.env.episode.instruction
@@ -59,8 +52,8 @@ def test_mixed_draws_every_scenario() -> None:
 
 
 def test_scene_path_suite(tmp_path) -> None:
-    suite = resolve_suite(f"scene:{EXAMPLE}")
-    assert suite is not None and suite.name == f"scene:{EXAMPLE}"
+    suite = get_suite(f"scene:{EXAMPLE}")
+    assert suite.name == f"scene:{EXAMPLE}"
     assert "2 hand-written task(s)" in suite.description
     env = suite.make_env()
     env.reset(seed=0)
@@ -69,8 +62,6 @@ def test_scene_path_suite(tmp_path) -> None:
     assert env.episode.instruction != first
     env.reset(seed=2)
     assert env.episode.instruction == first  # tasks in turn
-    assert resolve_suite("chain-3") is None
-    assert find_suite("chain-3").name == "chain-3"
 
 
 def test_scene_path_without_tasks_generates_instructions(tmp_path) -> None:
@@ -86,11 +77,13 @@ def test_scene_path_without_tasks_generates_instructions(tmp_path) -> None:
 
 def test_a_broken_scene_path_fails_in_one_line() -> None:
     broken = EXAMPLE.with_name("broken_overlap.toml")
-    with pytest.raises(SceneError) as err:
-        resolve_suite(f"scene:{broken}")
+    with pytest.raises(UnknownSuiteError) as err:
+        get_suite(f"scene:{broken}")
     assert str(err.value) == f"{broken}: objects 'scope' and 'bin-1' overlap at (5, 3)"
+    with pytest.raises(UnknownSuiteError, match="cannot read"):
+        get_suite("scene:/nonexistent/scene.toml")
     with pytest.raises(SceneError, match="cannot read"):
-        resolve_suite("scene:/nonexistent/scene.toml")
+        scene_suite("/nonexistent/scene.toml")
 
 
 def _config(suite: str) -> RunConfig:
@@ -101,8 +94,7 @@ def _config(suite: str) -> RunConfig:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_rule_based_stack_runs_episodes(name: str) -> None:
-    suite = find_suite(name)
-    results = [run_scene_episode(_config(name), i, suite) for i in range(2)]
+    results = [run_episode(_config(name), i) for i in range(2)]
     for result in results:
         assert result.oracle_actions >= 2 and result.metrics.key_points >= 3
         assert result.final_phase in ("DONE", "FAILED")
@@ -112,8 +104,7 @@ def test_rule_based_stack_runs_episodes(name: str) -> None:
 
 
 def test_rule_based_stack_on_the_example_scene() -> None:
-    suite = scene_suite(EXAMPLE)
-    result = run_scene_episode(RunConfig(suite=suite.name), 0, suite)
+    result = run_episode(RunConfig(suite=f"scene:{EXAMPLE}"), 0)
     assert result.plan[:3] == ["door", "microscope", "sink"]  # what rules make of it
     assert result.metrics.key_points == 5
 
@@ -121,24 +112,11 @@ def test_rule_based_stack_on_the_example_scene() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_rule_based_stack_50_episodes(name: str) -> None:
-    suite = find_suite(name)
-    results = [run_scene_episode(RunConfig(suite=name), i, suite) for i in range(50)]
+    results = [run_episode(RunConfig(suite=name), i) for i in range(50)]
     summary = suite_metrics([r.metrics for r in results])
     print(f"\n{name}: SR={summary.SR:.3f} SPL={summary.SPL:.3f} KPA={summary.KPA:.3f} "
           f"OSR={summary.OSR:.3f} NL={summary.NL:.1f}")
     assert summary.episodes == 50
-
-
-def test_the_generic_runner_agrees_once_registered() -> None:
-    """With the suites in the registry, ``eval.runner.run_episode`` judges scene episodes
-    exactly as ``run_scene_episode`` does (same actions, metrics and L*)."""
-    from maconav.eval.runner import run_episode
-
-    register_indoor_suites()
-    config = _config("indoor-home")
-    a, b = run_episode(config, 1), run_scene_episode(config, 1)
-    assert a.actions == b.actions and a.oracle_actions == b.oracle_actions
-    assert a.deterministic()["metrics"] == b.deterministic()["metrics"]
 
 
 def test_an_edited_scene_file_is_read_again(tmp_path) -> None:

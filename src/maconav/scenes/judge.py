@@ -9,12 +9,14 @@ Progress is tested after every simulator step (turns and door toggles included) 
 follows :class:`maconav.tasks.judge.OrderedProgress`: strictly in order, and a key
 point completed by a step lets the next one be tested on the same step. Success needs
 Stop after the last key point (``stop_required``). :class:`SceneOracle` is
-``tasks.oracle.Oracle`` with the same rule, so its plan length is L* under this judge.
+``tasks.oracle.Oracle`` with the same rule (``make_oracle``, used by
+``tasks.oracle.shortest_plan``), so its plan length is L* under this judge.
 
 >>> from maconav.scenes.suites import scenario_suite
+>>> from maconav.tasks.oracle import shortest_plan
 >>> robot = scenario_suite("office").make_robot(0)
 >>> _ = robot.reset()
->>> plan = scene_shortest_plan(robot.judge)
+>>> plan = shortest_plan(robot.judge)
 >>> for action in plan:
 ...     _ = robot.execute(action)
 >>> robot.judge.report().success
@@ -25,10 +27,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from maconav.robots.minigrid import DIR_VEC, MiniGridJudge, MiniGridRobot
+from maconav.robots.minigrid import MiniGridJudge
 from maconav.tasks.judge import Cell, KeyPoint, OrderedProgress
 from maconav.tasks.oracle import Oracle
-from maconav.types import Action, Pose
 
 
 class SceneKeyPoint(KeyPoint):
@@ -90,57 +91,3 @@ class SceneOracle(Oracle):
     def __init__(self, judge: MiniGridJudge) -> None:
         super().__init__(judge)
         self.inside = [getattr(k, "kind", "object") == "region" for k in judge.key_points]
-
-    def advance(self, gi: int, mask: int, front: tuple[int, int],  # type: ignore[override]
-                here: tuple[int, int] | None = None) -> tuple[int, int]:
-        while gi < len(self.groups):
-            for bit, kp in enumerate(self.members[gi]):
-                probe = here if self.inside[kp] else front
-                if probe is not None and probe in self.cells[kp]:
-                    mask |= 1 << bit
-            if mask != (1 << len(self.members[gi])) - 1:
-                break
-            gi, mask = gi + 1, 0
-        return gi, mask
-
-    def step(self, state: tuple[int, ...], action: Action) -> tuple[int, ...]:
-        x, y, d, gi, mask = state
-        nx, ny, nd = x, y, d
-        progress = (gi, mask)
-        if action is Action.TURN_LEFT:
-            nd = (d - 1) % 4
-        elif action is Action.TURN_RIGHT:
-            nd = (d + 1) % 4
-        elif action is Action.MOVE_FORWARD:
-            ahead = (x + DIR_VEC[d][0], y + DIR_VEC[d][1])
-            if ahead in self.closed:  # the toggle step: the verifier looks once more
-                progress = self.advance(gi, mask, ahead, (x, y))
-            if ahead in self.passable:
-                nx, ny = ahead
-        front = (nx + DIR_VEC[nd][0], ny + DIR_VEC[nd][1])
-        return (nx, ny, nd, *self.advance(*progress, front, (nx, ny)))
-
-
-def scene_oracle(judge: MiniGridJudge) -> Oracle:
-    """The right oracle for a judge: ``make_oracle()`` when it has one."""
-    make = getattr(judge, "make_oracle", None)
-    return make() if make is not None else Oracle(judge)
-
-
-def scene_shortest_plan(judge: MiniGridJudge) -> list[Action]:
-    """L*'s action list (Stop included) under the judge's own rules."""
-    return scene_oracle(judge).plan((judge.start_pos[0], judge.start_pos[1], judge.start_dir), 0)
-
-
-class SceneRobot(MiniGridRobot):
-    """``MiniGridRobot`` that asks the environment for its judge (``env.make_judge``).
-
-    Only needed until ``MiniGridRobot.reset`` calls ``env.make_judge`` itself.
-    """
-
-    def reset(self) -> Pose:
-        pose = super().reset()
-        make = getattr(self.env, "make_judge", None)
-        if make is not None and not isinstance(self._judge, SceneJudge):
-            self._judge = make(self.step_m, self.stop_required)
-        return pose

@@ -70,6 +70,8 @@ class Oracle:
                         for g in self.groups]
         self.cells = [{(round(x / size), round(y / size)) for x, y in k.cells}
                       for k in judge.key_points]
+        #: key points reached by standing inside them (regions) rather than facing them
+        self.inside = [False] * len(judge.key_points)
         self.reached_at = judge.progress.reached_at
 
     def progress_at(self, t: int) -> tuple[int, int]:
@@ -83,10 +85,11 @@ class Oracle:
             gi += 1
         return gi, 0
 
-    def advance(self, gi: int, mask: int, front: tuple[int, int]) -> tuple[int, int]:
+    def advance(self, gi: int, mask: int, front: tuple[int, int],
+                here: tuple[int, int]) -> tuple[int, int]:
         while gi < len(self.groups):
             for bit, kp in enumerate(self.members[gi]):
-                if front in self.cells[kp]:
+                if (here if self.inside[kp] else front) in self.cells[kp]:
                     mask |= 1 << bit
             if mask != (1 << len(self.members[gi])) - 1:
                 break
@@ -107,11 +110,11 @@ class Oracle:
             if ahead in self.closed:
                 # the door is toggled open first and the verifier looks at it; this
                 # only changes anything at the start, which was never verified
-                progress = self.advance(gi, mask, ahead)
+                progress = self.advance(gi, mask, ahead, (x, y))
             if ahead in self.passable:
                 nx, ny = ahead
         front = (nx + DIR_VEC[nd][0], ny + DIR_VEC[nd][1])
-        return (nx, ny, nd, *self.advance(*progress, front))
+        return (nx, ny, nd, *self.advance(*progress, front, (nx, ny)))
 
     def plan(self, pose: tuple[int, int, int], t: int) -> list[Action]:
         """A shortest action list (Stop included) that completes the mission from a grid
