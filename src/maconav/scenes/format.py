@@ -38,7 +38,7 @@ import sys
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from maconav.scenes.objects import CATEGORIES, COLOURS, MATERIALS, ROOM_TYPES
 from maconav.types import Model
@@ -158,25 +158,14 @@ class SceneObject(Model):
     material: str | None = None
     state: str | None = None
 
-    @field_validator("category")
+    @field_validator("category", "color", "material")
     @classmethod
-    def _category(cls, v: str) -> str:
-        if v not in CATEGORIES:
-            raise _unknown("category", v, sorted(CATEGORIES))
-        return v
-
-    @field_validator("color")
-    @classmethod
-    def _color(cls, v: str | None) -> str | None:
-        if v is not None and v not in COLOURS:
-            raise _unknown("colour", v, COLOURS)
-        return v
-
-    @field_validator("material")
-    @classmethod
-    def _material(cls, v: str | None) -> str | None:
-        if v is not None and v not in MATERIALS:
-            raise _unknown("material", v, MATERIALS)
+    def _known(cls, v: str | None, info: ValidationInfo) -> str | None:
+        what, allowed = {"category": ("category", sorted(CATEGORIES)),
+                         "color": ("colour", COLOURS),
+                         "material": ("material", MATERIALS)}[str(info.field_name)]
+        if v is not None and v not in allowed:
+            raise _unknown(what, v, allowed)
         return v
 
     @field_validator("size")
