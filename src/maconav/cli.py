@@ -168,7 +168,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"NL {m.NL} (L* {result.oracle_actions})  NE {m.NE:.2f} m  "
           f"OSR {int(m.oracle_success)}  SPL {m.spl:.3f}  "
           f"KPA {m.key_points_reached}/{m.key_points}")
-    _print_usage(m.llm_calls, m.NL, results[0].llm)
+    _print_usage(m.llm_calls, m.NL, list(results[0].llm.values()))
     print(f"run directory: {out}")
     return 0
 
@@ -212,14 +212,11 @@ def _run_real(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_usage(calls: int, steps: int, by_role: dict[str, Usage]) -> None:
+def _print_usage(calls: int, steps: int, usages: Sequence[Usage]) -> None:
     """One line of LLM cost, when any role used a model."""
-    if not by_role:
+    if not usages:
         return
-    total = Usage()
-    for usage in by_role.values():
-        for key, value in usage.model_dump().items():
-            setattr(total, key, getattr(total, key) + value)
+    total = sum(usages, Usage())
     print(f"LLM: {calls} calls ({calls / max(steps, 1):.2f}/step), {total.prompt_tokens} "
           f"prompt + {total.completion_tokens} completion tokens, {total.reasks} re-asks, "
           f"{total.fallbacks} fall-backs, {total.cached} skipped, ${total.cost_usd:.4f}")
@@ -246,14 +243,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         for bar in bars:
             bar.close()
     print(format_table({f"{config.suite} ({config.ablation})": metrics}))
-    by_role: dict[str, Usage] = {}
-    for result in results:
-        for role, usage in result.llm.items():
-            merged = by_role.setdefault(role, Usage())
-            for key, value in usage.model_dump().items():
-                setattr(merged, key, getattr(merged, key) + value)
     _print_usage(sum(r.metrics.llm_calls for r in results),
-                 sum(r.metrics.NL for r in results), by_role)
+                 sum(r.metrics.NL for r in results),
+                 [usage for r in results for usage in r.llm.values()])
     print(f"run directory: {out}")
     if args.json:
         print(metrics_json(config, metrics))

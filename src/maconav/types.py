@@ -382,6 +382,9 @@ class Usage(Model):
     fallbacks: int = 0
     cached: int = 0
 
+    def __add__(self, other: Usage) -> Usage:
+        return Usage(**{k: getattr(self, k) + getattr(other, k) for k in Usage.model_fields})
+
 
 # --------------------------------------------------------------------------- the loop
 
