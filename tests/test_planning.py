@@ -210,14 +210,14 @@ def test_decompose_the_papers_free_english_example() -> None:
         "through the passage between two office desks, and find the printer against the wall",
         [])
     subtasks = plan.subtasks
-    assert [s.landmark.label for s in subtasks] == ["office", "chair", "passage", "printer"]
     assert [s.verb for s in subtasks] == ["enter", "go to", "pass through", "find"]
     assert [s.group for s in subtasks] == [0, 1, 2, 3]
-    chair = subtasks[1].landmark
-    assert chair.color == "black"
-    assert "swivel" in chair.words
-    assert "by the window" in chair.words
-    assert [s.landmark.color for s in subtasks] == [None, "black", None, None]
+    office, chair, passage, printer = (s.landmark for s in subtasks)
+    assert (office.place, office.room) == ("room", "office")
+    assert (chair.label, chair.color, chair.relation) == ("swivel chair", "black", "by_window")
+    assert (passage.place, passage.room) == ("region", "passage between two office desks")
+    assert (printer.label, printer.relation) == ("printer", "against_wall")
+    assert chair.phrase() == "black swivel chair by the window"
 
 
 @pytest.mark.parametrize("text", ["", "hello there", "turn around and dance", "be careful."])

@@ -80,6 +80,12 @@ def _edge(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
 
 
+def snap(x: float, y: float, step: float) -> tuple[int, int]:
+    """Lattice indices of the point nearest (x, y) on a lattice of pitch ``step``; halves
+    round up (towards +inf)."""
+    return (math.floor(round(x / step, 6) + 0.5), math.floor(round(y / step, 6) + 0.5))
+
+
 class GeoTopoMap:
     """Incremental lattice map with stable vertex ids, BFS paths, frontiers and landmarks."""
 
@@ -102,10 +108,7 @@ class GeoTopoMap:
 
     def snap(self, x: float, y: float) -> tuple[int, int]:
         """Lattice indices of the point nearest (x, y); halves round up (towards +inf)."""
-        return (
-            math.floor(round(x / self.step, 6) + 0.5),
-            math.floor(round(y / self.step, 6) + 0.5),
-        )
+        return snap(x, y, self.step)
 
     def vertex_at(self, x: float, y: float) -> int:
         """Id of the lattice point nearest (x, y), registering it as UNKNOWN if new."""
@@ -178,6 +181,10 @@ class GeoTopoMap:
         else:
             self._open(v, status)
         return v
+
+    def cells(self) -> list[tuple[tuple[int, int], CellStatus]]:
+        """Every registered vertex's lattice indices and status, in vertex-id order."""
+        return list(zip(self._lattice, self._status, strict=True))
 
     def status(self, v: int) -> CellStatus:
         """What is known about vertex ``v``."""

@@ -21,6 +21,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from maconav.vocabulary import NOUNS, RELATION_WORDS, STATE_WORDS
+
 
 class Model(BaseModel):
     """Base for all maconav data: strict about unknown fields."""
@@ -180,8 +182,27 @@ class SceneDescription(Model):
 # --------------------------------------------------------------------------- planning
 
 
+class AnchorSpec(Model):
+    """The object a relation is anchored on: ``the [colour] <category>``."""
+
+    label: str
+    color: str | None = None
+
+    def phrase(self) -> str:
+        return " ".join(w for w in ("the", self.color, self.label) if w)
+
+
+#: Places an instruction may route through (the target is no object).
+PLACE_KINDS = ("room", "region", "doorway", "door", "glass door")
+
+
 class LandmarkSpec(Model):
-    """What a subtask's landmark must look like (parsed from the instruction)."""
+    """What a subtask's landmark must look like (parsed from the instruction).
+
+    An object is named by category and attributes, optionally a spatial relation to
+    the walls, windows, doors or other objects (``relation`` + ``anchors``) and a room;
+    a place (``place`` set) is a room, a region or a doorway, named by ``room``.
+    """
 
     label: str | None = Field(default=None, description="category, None = any object")
     color: str | None = None
@@ -190,9 +211,24 @@ class LandmarkSpec(Model):
     )
     definite: bool = Field(default=True, description="'the X' (one object) vs 'a X' (any)")
     words: list[str] = Field(default_factory=list, description="other descriptive words")
+    state: str | None = Field(default=None, description="on / off / open / closed / …")
+    relation: str | None = Field(
+        default=None, description="by_window, against_wall, in_corner, by_door, by_doorway, "
+                                  "next_to or between")
+    anchors: list[AnchorSpec] = Field(
+        default_factory=list, description="next_to: one anchor; between: two")
+    room: str | None = Field(default=None, description="the room it is in, or the place's name")
+    place: str | None = Field(
+        default=None, description="a place, not an object: room, region, doorway, door or "
+                                  "glass door")
 
-    def matches(self, label: str, color: str | None) -> bool:
+    def matches(self, label: str, color: str | None, state: str | None = None) -> bool:
+        """Category, colour and state fit (a state not reported does not disqualify)."""
+        if self.place is not None:
+            return self.place in ("door", "glass door") and label == "door"
         if self.label is not None and self.label != "object" and label != self.label:
+            return False
+        if self.state is not None and state is not None and state != self.state:
             return False
         return self.color is None or color == self.color
 
@@ -203,13 +239,34 @@ class LandmarkSpec(Model):
             None: True, "front": x > 0, "behind": x < 0, "left": y > 0, "right": y < 0,
         }[self.location]
 
-    def accepts(self, label: str, color: str | None, x: float, y: float) -> bool:
-        """Type, colour and location all fit."""
-        return self.matches(label, color) and self.located(x, y)
+    def accepts(self, label: str, color: str | None, x: float, y: float,
+                state: str | None = None) -> bool:
+        """Type, colour, state and location all fit (relations are checked apart, they
+        need the surroundings: :mod:`maconav.agents.relations`)."""
+        return self.matches(label, color, state) and self.located(x, y)
 
     def phrase(self) -> str:
-        words = [self.color, self.label or "object"]
-        return " ".join(w for w in words if w)
+        """``"red ball"``; indoor specs add state, relation and room, e.g.
+        ``"switched-off printer against the wall in the print room"``."""
+        if self.place is not None:
+            if self.place in ("room", "region"):
+                return self.room or self.place
+            return f"{self.place} into the {self.room}" if self.room else self.place
+        words = [STATE_WORDS.get(self.state) if self.state else None, self.color,
+                 self.label or "object"]
+        text = " ".join(w for w in words if w)
+        if self.relation in RELATION_WORDS:
+            text += " " + RELATION_WORDS[self.relation][0]
+        elif self.relation == "next_to" and self.anchors:
+            text += " next to " + self.anchors[0].phrase()
+        elif self.relation == "between" and len(self.anchors) == 2:
+            a, b = self.anchors
+            two = a == b and a.color is None and a.label in NOUNS
+            text += f" between the two {NOUNS[a.label].plural}" if two else \
+                f" between {a.phrase()} and {b.phrase()}"
+        if self.room is not None:
+            text += f" in the {self.room}"
+        return text
 
 
 class Subtask(Model):

@@ -1,4 +1,5 @@
-"""The examples in the scenes modules' docstrings run."""
+"""The examples in the docstrings of the scenes modules and of the language they share with
+the rule-based agents run."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ MODULES = [
     "maconav.scenes.instructions", "maconav.scenes.judge", "maconav.scenes.suites",
     "maconav.scenes.render", "maconav.scenes.generators", "maconav.scenes.generators.office",
     "maconav.scenes.generators.lab", "maconav.scenes.generators.home",
-    "maconav.scenes.generators.gym",
+    "maconav.scenes.generators.gym", "maconav.vocabulary", "maconav.phrases",
+    "maconav.agents.planning", "maconav.agents.observation",
 ]
 
 

@@ -105,7 +105,9 @@ def test_rule_based_stack_runs_episodes(name: str) -> None:
 
 def test_rule_based_stack_on_the_example_scene() -> None:
     result = run_episode(RunConfig(suite=f"scene:{EXAMPLE}"), 0)
-    assert result.plan[:3] == ["door", "microscope", "sink"]  # what rules make of it
+    assert result.plan[:3] == ["glass door into the lab",  # what rules make of it
+                               "microscope between the two lab benches",
+                               "sink by the window"]
     assert result.metrics.key_points == 5
 
 

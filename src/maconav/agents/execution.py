@@ -20,6 +20,7 @@ from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
+from maconav.agents.relations import Surroundings, relation_holds
 from maconav.map import CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
@@ -242,7 +243,9 @@ class MapExecutor:
         dist, parent = self._search(start, forbidden, certain)
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
-        if start in goals:
+        if start in goals and subtask.landmark.place is not None:
+            goals = set()  # standing in the doorway: the verifier sees it next; go on
+        elif start in goals:
             # Facing the target already, but the verifier has not seen an action yet:
             # an action that keeps the facing (a blocked MoveForward) confirms it. A door
             # would open instead, so any other action will do and the plan turns back.
@@ -396,14 +399,24 @@ class MapExecutor:
         return dist, parent
 
     def _goal_states(self, subtask: Subtask) -> set[State]:
-        """Poses on an open vertex next to a matching landmark, facing it."""
+        """Poses on an open vertex next to a matching landmark, facing it; for a door to
+        pass through, poses on the door itself. Landmarks whose surroundings contradict
+        the spec's relation ("by the window" with no window near) are no goal."""
         spec = subtask.landmark
+        if spec.place is not None and spec.label is None:
+            return set()  # a room, region or open doorway: nothing the map can localise
+        around = Surroundings.from_map(self.map) if spec.relation is not None else None
         goals = set()
         for sighting in self.map.landmarks(label=spec.label):
             x, y = self.map.position(sighting.vertex)
-            if not spec.accepts(sighting.label, sighting.color, x, y):
+            if not spec.accepts(sighting.label, sighting.color, x, y, sighting.state):
                 continue
             i, j = self.map.lattice(sighting.vertex)
+            if around is not None and relation_holds(spec, around, (i, j)) is False:
+                continue
+            if spec.place is not None:
+                goals.update((sighting.vertex, h) for h in range(len(_HEADING_VEC)))
+                continue
             for h, (di, dj) in enumerate(_HEADING_VEC):
                 stand = self.map.find_vertex((i - di) * self.step, (j - dj) * self.step)
                 if stand is not None and self.map.status(stand) in _OPEN:

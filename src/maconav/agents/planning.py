@@ -19,7 +19,10 @@ import re
 from collections.abc import Sequence
 
 from maconav.agents.protocols import Retrieved
+from maconav.agents.relations import Surroundings, relation_holds
+from maconav.phrases import PhraseError, RegionRef, parse_object_phrase, parse_region_phrase
 from maconav.types import (
+    AnchorSpec,
     Landmark,
     LandmarkSpec,
     Plan,
@@ -29,57 +32,51 @@ from maconav.types import (
     Subtask,
     Verification,
 )
+from maconav.vocabulary import COLOUR_SYNONYMS, ORDINALS, VERBS
+from maconav.vocabulary import COLOURS as VOCAB_COLOURS
 
 
 class InstructionError(ValueError):
     """The instruction has no clause the planner can turn into a subtask."""
 
 
-COLOURS = frozenset(
-    "red green blue purple yellow grey gray black white brown orange pink".split()
-)
+COLOURS = frozenset(VOCAB_COLOURS) | frozenset(COLOUR_SYNONYMS)
 _LOCATIONS = {
     "in front of you": "front",
     "behind you": "behind",
     "on your left": "left",
     "on your right": "right",
 }
-#: Verb phrases that open a navigation clause, longest first, with their canonical verb.
-_VERBS = {
-    "go to": "go to", "walk to": "go to", "head to": "go to", "move to": "go to",
-    "navigate to": "go to", "proceed to": "go to", "get to": "go to", "go over to": "go to",
-    "walk over to": "go to", "reach": "go to", "approach": "go to", "visit": "go to",
-    "finish at": "go to", "stop at": "go to", "end at": "go to", "end up at": "go to",
-    "find": "find", "locate": "find", "look for": "find", "search for": "find",
-    "pass through": "pass through", "go through": "pass through",
-    "walk through": "pass through", "cross": "pass through", "pass": "pass through",
-    "enter": "enter", "go into": "enter", "walk into": "enter",
-}
-_VERB_RE = "|".join(sorted((re.escape(v) for v in _VERBS), key=len, reverse=True))
-_ADVERBS = r"(?:first|then|next|finally|lastly|afterwards|after that|and|now|please)"
+_VERB_RE = "|".join(sorted((re.escape(v) for v in VERBS), key=len, reverse=True))
+_ORDINAL_RE = "|".join(ORDINALS)
+_ADVERBS = (rf"(?:{_ORDINAL_RE}|then|next(?! to\b)|finally|lastly|afterwards|after that|and|now|"
+            rf"please|start by|begin by|once you are there|when you get there|from there)")
 #: Sequence markers between clauses.
 _SEQ_SPLIT = re.compile(
-    rf",?\s*\b(?:and\s+)?(?:then|after that|afterwards|finally|lastly|next)\b\s*,?"
-    rf"|;|\.\s+|,\s*(?=(?:{_ADVERBS}\s+)*(?:{_VERB_RE})\b)"
+    rf",?\s*\b(?:and\s+)?(?:then|after that|afterwards|finally|lastly|next(?! to\b))\b\s*,?"
+    rf"|;|\.\s+|,\s*(?=(?:{_ADVERBS}\b[\s,]*)*(?:{_VERB_RE})\b)"
 )
 _LEADING = re.compile(rf"^(?:{_ADVERBS}\b[\s,]*)+")
 _AND_SPLIT = re.compile(rf"\s+and\s+(?=(?:{_VERB_RE})\b)")
 _AFTER_YOU = re.compile(r"\s+after you\s+")
 _BEFORE_YOU = re.compile(r"\s+before you\s+")
+#: "Your first stop is X" / "your final stop is X" read as "go to X".
+_STOP_IS = re.compile(r"\byour (?:\w+ )?stop is\b")
 _RELATION = re.compile(
     r"\s+(?=(?:by|near|next to|against|between|beside|behind|in front of|on|in|at|under|"
     r"across from|opposite|with)\s)"
 )
 _ARTICLES = {"the": True, "a": False, "an": False}
+#: Words that end the name of a room or an area ("the print room", "the aisle").
+_PLACE_HEADS = frozenset(
+    "room office kitchen bedroom bathroom hallway corridor lobby reception gym laboratory "
+    "lab studio study hall aisle passage area lounge".split())
+_PLACE_VERBS = frozenset({"enter", "pass through"})
+_PRONOUNS = frozenset({"it", "them", "there"})
 
 
-def parse_object(phrase: str) -> LandmarkSpec:
-    """Parse an object phrase into a LandmarkSpec.
-
-    ``"the red ball on your left"`` → label "ball", color "red", location "left".
-    Relations ("by the window") and other modifiers go to ``words``.
-    """
-    text = phrase.strip(" ,.")
+def _babyai_object(text: str, phrase: str) -> LandmarkSpec:
+    """BabyAI's object phrase: ``[the|a] [colour] type [relation…] [location]``."""
     location = None
     for words, loc in _LOCATIONS.items():
         if text.endswith(" " + words):
@@ -92,23 +89,68 @@ def parse_object(phrase: str) -> LandmarkSpec:
         definite = _ARTICLES[tokens.pop(0)]
     if not tokens:
         raise InstructionError(f"no object in {phrase!r}")
-    colours = [t for t in tokens[:-1] if t in COLOURS]
+    colours = [COLOUR_SYNONYMS.get(t, t) for t in tokens[:-1] if t in COLOURS]
     label = tokens[-1]
     words = [t for t in tokens[:-1] if t not in COLOURS] + [r.strip() for r in relations]
+    return LandmarkSpec(label=None if label == "object" else label,
+                        color=colours[0] if colours else None, location=location,
+                        definite=definite, words=words)
+
+
+def _place(ref: RegionRef) -> LandmarkSpec:
+    if ref.kind in ("room", "region"):
+        return LandmarkSpec(place=ref.kind, room=ref.name)
+    room = ref.other or ref.name or None
+    return LandmarkSpec(label="door" if ref.kind != "doorway" else None, place=ref.kind,
+                        room=room, words=[ref.phrase()])
+
+
+def parse_object(phrase: str, verb: str = "go to") -> LandmarkSpec:
+    """Parse a landmark phrase into a LandmarkSpec.
+
+    Indoor phrases follow :mod:`maconav.phrases` ("the switched-off black printer
+    against the wall in the print room"; unknown modifiers are skipped), places become
+    ``place`` specs ("the kitchen", "the door into the office"), and anything else is
+    read as BabyAI's ``the red ball on your left``.
+
+    >>> spec = parse_object("the black swivel chair by the window")
+    >>> spec.label, spec.color, spec.relation
+    ('swivel chair', 'black', 'by_window')
+    >>> parse_object("the kitchen", "enter").place
+    'room'
+    """
+    text = " ".join(phrase.strip(" ,.").lower().split())
+    body = re.sub(r"^(?:the|a|an)\s+", "", text)
+    head_word = re.split(r" (?:between|by|along|of|behind|into|to|in|next to|near) ", body)[0]
+    if body in _PRONOUNS:
+        return LandmarkSpec(label=body)
+    via = re.fullmatch(r"(.+?) (?:through|via) the (glass door|door|doorway)", body)
+    if via is not None and verb in _PLACE_VERBS:  # "enter the lab through the glass door"
+        return _place(RegionRef(via.group(2), re.sub(r"^the ", "", via.group(1))))
+    looks_like_place = verb in _PLACE_VERBS or head_word.split()[-1:] and \
+        head_word.split()[-1] in _PLACE_HEADS
+    if looks_like_place or re.match(
+            r"(?:glass door|door|doorway) (?:into|to|of|leading|between) ", body):
+        region = parse_region_phrase(text)
+        if region is not None and (looks_like_place or region.kind not in ("room", "region")):
+            return _place(region)
+    try:
+        ref = parse_object_phrase(text, strict=False)
+    except PhraseError:
+        return _babyai_object(text, phrase)
     return LandmarkSpec(
-        label=None if label == "object" else label,
-        color="grey" if colours[:1] == ["gray"] else (colours[0] if colours else None),
-        location=location,
-        definite=definite,
-        words=words,
-    )
+        label=ref.category, color=ref.color, state=ref.state, relation=ref.relation,
+        anchors=[AnchorSpec(label=a.category, color=a.color) for a in ref.anchors],
+        room=ref.room, definite=not text.startswith(("a ", "an ")),
+        words=[ref.material] if ref.material else [])
 
 
 def _clause(text: str) -> tuple[str, LandmarkSpec] | None:
     match = re.match(rf"({_VERB_RE})\b\s*(.*)$", text)
     if match is None or not match.group(2):
         return None
-    return _VERBS[match.group(1)], parse_object(match.group(2))
+    verb = VERBS[match.group(1)]
+    return verb, parse_object(match.group(2), verb)
 
 
 def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
@@ -127,15 +169,13 @@ def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
     return [group] if group else []
 
 
-_PRONOUNS = frozenset({"it", "them", "there"})
-
-
 def split_instruction(instruction: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
     """All ordered groups of the instruction (see module docstring).
 
     A pronoun object ("pass through it") refers to the previous clause's landmark.
     """
     text = re.sub(r"\s+", " ", instruction.strip().lower()).rstrip(".!")
+    text = _STOP_IS.sub("go to", text)
     groups: list[list[tuple[str, str, LandmarkSpec]]] = []
     for segment in _SEQ_SPLIT.split(text):
         if segment and segment.strip(" ,"):
@@ -183,17 +223,31 @@ class RuleBasedPlanner:
 
     def matching(self, subtask: Subtask, landmarks: Sequence[Landmark]) -> list[Landmark]:
         spec = subtask.landmark
-        return [lm for lm in landmarks if spec.accepts(lm.label, lm.color, lm.x, lm.y)]
+        return [lm for lm in landmarks if spec.accepts(lm.label, lm.color, lm.x, lm.y, lm.state)]
 
     def verify(
         self, subtask: Subtask, description: SceneDescription, history: Sequence[StepRecord]
     ) -> Verification:
         """Done when a matching landmark is in the cell in front of the latest pose, in
-        ``evidence`` consecutive captures."""
+        ``evidence`` consecutive captures, and its relation (if any) is not contradicted
+        by what the capture shows around it. A door to pass through is done when the robot
+        stands in it; rooms, regions and open doorways are not observable to rules."""
         pose = history[-1].outcome.pose if history else description.pose
+        spec = subtask.landmark
+        if spec.place is not None:
+            return self._verify_place(subtask, description, history, pose)
         fx, fy = front_point(pose, self.step)
         found = self.matching(subtask, description.landmarks)
-        phrase = subtask.landmark.phrase()
+        phrase = spec.phrase()
+        if spec.relation is not None and found:
+            around = Surroundings.from_description(description, self.step)
+            kept = [lm for lm in found
+                    if relation_holds(spec, around, around.cell(lm.x, lm.y)) is not False]
+            if not kept:
+                return Verification(progress=0.0, done=False,
+                                    evidence=f"a {spec.label} in view, but what is around "
+                                             f"it contradicts '{phrase}'")
+            found = kept
         if not found:
             return Verification(progress=0.0, done=False, evidence=f"no {phrase} in view")
         gap = min(math.hypot(lm.x - fx, lm.y - fy) for lm in found)
@@ -213,6 +267,21 @@ class RuleBasedPlanner:
         return Verification(progress=1.0, done=True,
                             evidence=f"facing the {phrase}, adjacent"
                                      + (f", in {agreeing} captures" if self.evidence > 1 else ""))
+
+    def _verify_place(self, subtask: Subtask, description: SceneDescription,
+                      history: Sequence[StepRecord], pose: Pose) -> Verification:
+        spec = subtask.landmark
+        if spec.label is None:
+            return Verification(progress=1.0, done=True,
+                                evidence=f"the {spec.place} '{spec.phrase()}' is not observable "
+                                         f"to rules; left to the next target's route")
+        captures = [description, *(s.observation for s in history[-3:-1])]
+        inside = any(math.hypot(lm.x - pose.x, lm.y - pose.y) < self.step / 2
+                     for obs in captures for lm in self.matching(subtask, obs.landmarks))
+        if inside:
+            return Verification(progress=1.0, done=True, evidence=f"standing in the {spec.place}")
+        return Verification(progress=0.0, done=False,
+                            evidence=f"not in a {spec.place} yet")
 
     def _shows(self, subtask: Subtask, obs: SceneDescription, fx: float, fy: float) -> bool:
         return any(math.hypot(lm.x - fx, lm.y - fy) < self.step / 2

@@ -40,8 +40,9 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-from maconav.scenes.objects import CATEGORIES, COLOURS, MATERIALS, ROOM_TYPES
+from maconav.scenes.objects import CATEGORIES, ROOM_TYPES
 from maconav.types import Model
+from maconav.vocabulary import COLOURS, MATERIALS
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -26,9 +26,11 @@ from maconav.scenes.format import HEADINGS, Cell, Scene, SceneError, Start
 from maconav.scenes.generators.common import Rng
 from maconav.scenes.layout import SceneMap
 from maconav.scenes.refer import ObjectRef, RegionRef, resolve_region, unique_refs
+from maconav.vocabulary import GERUNDS, ORDINALS
 
 CIRCULATION = ("corridor", "hallway", "reception", "lobby")
-
+#: The verbs instructions are written with, by key-point kind (all in the shared lexicon,
+#: :data:`maconav.vocabulary.VERBS`, so the rule-based planner reads them).
 OBJECT_VERBS = (
     "go to", "walk to", "head to", "move to", "approach", "find", "make your way to",
     "go over to", "navigate to", "proceed to", "walk over to", "head over to", "locate",
@@ -38,14 +40,6 @@ LAST_VERBS = OBJECT_VERBS + ("stop at", "finish at", "end at", "stop in front of
 ROOM_VERBS = ("enter", "go into", "walk into", "head into", "step into")
 DOOR_VERBS = ("pass through", "go through", "walk through")
 AISLE_VERBS = ("walk down", "pass through", "go along", "walk along", "go down", "cross")
-_GERUND = {
-    "go": "going", "walk": "walking", "head": "heading", "move": "moving",
-    "approach": "approaching", "find": "finding", "make": "making", "navigate": "navigating",
-    "proceed": "proceeding", "locate": "locating", "enter": "entering", "pass": "passing",
-    "step": "stepping", "cross": "crossing", "stop": "stopping", "finish": "finishing",
-    "end": "ending", "come": "coming",
-}
-ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth")
 
 
 @dataclass
@@ -62,7 +56,7 @@ class Part:
     @property
     def gerund(self) -> str:
         first, _, rest = self.verb.partition(" ")
-        return " ".join(w for w in (_GERUND.get(first, first), rest, self.spec.phrase) if w)
+        return " ".join(w for w in (GERUNDS.get(first, first), rest, self.spec.phrase) if w)
 
     @property
     def is_object(self) -> bool:

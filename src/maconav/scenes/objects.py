@@ -31,9 +31,11 @@ from minigrid.utils.rendering import (
     point_in_triangle,
 )
 
+from maconav.vocabulary import COLOURS, NOUNS
+
 RGB = tuple[int, int, int]
 
-#: Colour names an instruction may use (the rule-based planner knows all of them).
+#: How each colour of :data:`maconav.vocabulary.COLOURS` is drawn.
 PALETTE: dict[str, RGB] = {
     "red": (200, 45, 45),
     "green": (50, 155, 70),
@@ -47,15 +49,8 @@ PALETTE: dict[str, RGB] = {
     "orange": (235, 135, 35),
     "pink": (235, 135, 185),
 }
-COLOURS: tuple[str, ...] = tuple(PALETTE)
-MATERIALS: tuple[str, ...] = (
-    "wooden", "metal", "plastic", "fabric", "leather", "glass", "ceramic", "marble",
-)
-#: How a state reads as an adjective in an instruction ("the switched-on TV").
-STATE_WORDS: dict[str, str] = {
-    "on": "switched-on", "off": "switched-off", "open": "open", "closed": "closed",
-    "running": "running", "idle": "idle", "full": "full", "empty": "empty",
-}
+if tuple(PALETTE) != COLOURS:  # the vocabulary and the renderer must agree
+    raise AssertionError("PALETTE must colour exactly maconav.vocabulary.COLOURS")
 #: Room types the format knows (a room's ``type``; its ``name`` is free).
 ROOM_TYPES: tuple[str, ...] = (
     "office", "meeting room", "print room", "laboratory", "storage room", "living room",
@@ -71,7 +66,6 @@ class Category:
     """What every object of one category shares."""
 
     name: str
-    plural: str
     size: tuple[int, int]
     """default footprint (w, h) in cells; objects may be rotated (h, w)"""
     colours: tuple[str, ...]
@@ -83,12 +77,15 @@ class Category:
     wall: bool = False
     """belongs against a wall (generators place it there)"""
     glyph: Glyph = field(default=lambda img, c, s: None, repr=False, compare=False)
-    display: str | None = None
-    """how instructions write it, when not the name ("TV")"""
+
+    @property
+    def plural(self) -> str:
+        return NOUNS[self.name].plural
 
     @property
     def words(self) -> str:
-        return self.display or self.name
+        """How instructions write it ("TV" for ``tv``)."""
+        return NOUNS[self.name].words
 
 
 # --------------------------------------------------------------------------- pictograms
@@ -330,74 +327,76 @@ def _bin(img: np.ndarray, c: np.ndarray, s: str | None) -> None:
 _C = Category
 _ROWS = [
     # office
-    _C("desk", "desks", (2, 1), ("brown", "white", "grey", "black"), ("wooden", "metal"),
+    _C("desk", (2, 1), ("brown", "white", "grey", "black"), ("wooden", "metal"),
        glyph=_desk),
-    _C("swivel chair", "swivel chairs", (1, 1), ("black", "grey", "blue", "red"),
+    _C("swivel chair", (1, 1), ("black", "grey", "blue", "red"),
        ("fabric", "leather", "plastic"), glyph=_swivel_chair),
-    _C("printer", "printers", (1, 1), ("white", "grey", "black"), ("plastic",), ("on", "off"),
+    _C("printer", (1, 1), ("white", "grey", "black"), ("plastic",), ("on", "off"),
        glyph=_printer),
-    _C("computer", "computers", (1, 1), ("black", "white", "grey"), ("plastic", "metal"),
+    _C("computer", (1, 1), ("black", "white", "grey"), ("plastic", "metal"),
        ("on", "off"), glyph=_computer),
-    _C("whiteboard", "whiteboards", (2, 1), ("white", "grey", "black"), ("metal", "plastic"),
+    _C("whiteboard", (2, 1), ("white", "grey", "black"), ("metal", "plastic"),
        tall=True, wall=True, glyph=_whiteboard),
-    _C("cabinet", "cabinets", (1, 1), ("grey", "white", "brown", "black"), ("metal", "wooden"),
+    _C("cabinet", (1, 1), ("grey", "white", "brown", "black"), ("metal", "wooden"),
        ("open", "closed"), tall=True, wall=True, glyph=_cabinet),
-    _C("table", "tables", (2, 2), ("brown", "white", "black", "grey"),
+    _C("table", (2, 2), ("brown", "white", "black", "grey"),
        ("wooden", "glass", "marble"), glyph=_table),
-    _C("chair", "chairs", (1, 1), ("brown", "white", "black", "grey", "red"),
+    _C("chair", (1, 1), ("brown", "white", "black", "grey", "red"),
        ("wooden", "plastic", "metal"), glyph=_chair),
     # laboratory
-    _C("lab bench", "lab benches", (3, 1), ("white", "grey", "black"), ("metal", "ceramic"),
+    _C("lab bench", (3, 1), ("white", "grey", "black"), ("metal", "ceramic"),
        glyph=_lab_bench),
-    _C("fume hood", "fume hoods", (2, 1), ("white", "grey", "yellow"), ("metal", "glass"),
+    _C("fume hood", (2, 1), ("white", "grey", "yellow"), ("metal", "glass"),
        ("open", "closed"), tall=True, wall=True, glyph=_fume_hood),
-    _C("microscope", "microscopes", (1, 1), ("black", "white", "grey"), ("metal",),
+    _C("microscope", (1, 1), ("black", "white", "grey"), ("metal",),
        ("on", "off"), glyph=_microscope),
-    _C("shelf", "shelves", (2, 1), ("brown", "white", "grey", "black"), ("wooden", "metal"),
+    _C("shelf", (2, 1), ("brown", "white", "grey", "black"), ("wooden", "metal"),
        tall=True, wall=True, glyph=_shelf),
-    _C("sink", "sinks", (1, 1), ("white", "grey"), ("ceramic", "metal"), wall=True,
+    _C("sink", (1, 1), ("white", "grey"), ("ceramic", "metal"), wall=True,
        glyph=_sink),
     # home
-    _C("sofa", "sofas", (3, 1), ("grey", "blue", "brown", "red", "green"),
+    _C("sofa", (3, 1), ("grey", "blue", "brown", "red", "green"),
        ("fabric", "leather"), glyph=_sofa),
-    _C("armchair", "armchairs", (1, 1), ("grey", "blue", "brown", "red", "green"),
+    _C("armchair", (1, 1), ("grey", "blue", "brown", "red", "green"),
        ("fabric", "leather"), glyph=_armchair),
-    _C("tv", "TVs", (2, 1), ("black", "grey", "white"), ("plastic", "metal"), ("on", "off"),
-       wall=True, glyph=_tv, display="TV"),
-    _C("bed", "beds", (2, 3), ("white", "blue", "grey", "pink", "green"), ("wooden", "fabric"),
+    _C("tv", (2, 1), ("black", "grey", "white"), ("plastic", "metal"), ("on", "off"),
+       wall=True, glyph=_tv),
+    _C("bed", (2, 3), ("white", "blue", "grey", "pink", "green"), ("wooden", "fabric"),
        glyph=_bed),
-    _C("fridge", "fridges", (1, 1), ("white", "grey", "black"), ("metal",), ("open", "closed"),
+    _C("fridge", (1, 1), ("white", "grey", "black"), ("metal",), ("open", "closed"),
        tall=True, wall=True, glyph=_fridge),
-    _C("microwave", "microwaves", (1, 1), ("white", "black", "grey"), ("metal",),
+    _C("microwave", (1, 1), ("white", "black", "grey"), ("metal",),
        ("on", "off"), wall=True, glyph=_microwave),
-    _C("coffee machine", "coffee machines", (1, 1), ("black", "red", "grey", "white"),
+    _C("coffee machine", (1, 1), ("black", "red", "grey", "white"),
        ("metal", "plastic"), ("on", "off"), wall=True, glyph=_coffee_machine),
-    _C("coffee table", "coffee tables", (2, 1), ("brown", "white", "black"),
+    _C("coffee table", (2, 1), ("brown", "white", "black"),
        ("wooden", "glass"), glyph=_coffee_table),
-    _C("wardrobe", "wardrobes", (2, 1), ("brown", "white", "grey"), ("wooden",),
+    _C("wardrobe", (2, 1), ("brown", "white", "grey"), ("wooden",),
        ("open", "closed"), tall=True, wall=True, glyph=_wardrobe),
     # gym
-    _C("treadmill", "treadmills", (1, 2), ("black", "grey"), ("metal",), ("running", "idle"),
+    _C("treadmill", (1, 2), ("black", "grey"), ("metal",), ("running", "idle"),
        glyph=_treadmill),
-    _C("exercise bike", "exercise bikes", (1, 1), ("black", "red", "grey"), ("metal",),
+    _C("exercise bike", (1, 1), ("black", "red", "grey"), ("metal",),
        glyph=_exercise_bike),
-    _C("dumbbell rack", "dumbbell racks", (2, 1), ("black", "grey"), ("metal",), wall=True,
+    _C("dumbbell rack", (2, 1), ("black", "grey"), ("metal",), wall=True,
        glyph=_dumbbell_rack),
-    _C("bench press", "bench presses", (1, 2), ("black", "red", "blue"), ("metal", "leather"),
+    _C("bench press", (1, 2), ("black", "red", "blue"), ("metal", "leather"),
        glyph=_bench_press),
-    _C("mirror", "mirrors", (2, 1), ("black", "grey", "white"), ("glass",), tall=True,
+    _C("mirror", (2, 1), ("black", "grey", "white"), ("glass",), tall=True,
        wall=True, glyph=_mirror),
-    _C("water dispenser", "water dispensers", (1, 1), ("white", "blue", "grey"), ("plastic",),
+    _C("water dispenser", (1, 1), ("white", "blue", "grey"), ("plastic",),
        wall=True, glyph=_water_dispenser),
-    _C("locker", "lockers", (1, 1), ("grey", "blue", "red", "green"), ("metal",),
+    _C("locker", (1, 1), ("grey", "blue", "red", "green"), ("metal",),
        ("open", "closed"), tall=True, wall=True, glyph=_locker),
     # anywhere
-    _C("potted plant", "potted plants", (1, 1), ("white", "brown", "grey", "black", "orange"),
+    _C("potted plant", (1, 1), ("white", "brown", "grey", "black", "orange"),
        ("ceramic", "plastic"), glyph=_potted_plant),
-    _C("bin", "bins", (1, 1), ("grey", "black", "blue", "green", "white"), ("plastic", "metal"),
+    _C("bin", (1, 1), ("grey", "black", "blue", "green", "white"), ("plastic", "metal"),
        ("full", "empty"), glyph=_bin),
 ]
 CATEGORIES: dict[str, Category] = {c.name: c for c in _ROWS}
+if set(CATEGORIES) != set(NOUNS):
+    raise AssertionError("every category needs a noun in maconav.vocabulary.NOUNS and a row here")
 #: Category names longest first (phrase parsing tries "coffee table" before "table").
 CATEGORY_NAMES: tuple[str, ...] = tuple(sorted(CATEGORIES, key=lambda n: (-len(n), n)))
 _INDEX = {name: i for i, name in enumerate(CATEGORIES)}

@@ -1,0 +1,150 @@
+"""Spatial relations the rule-based agents can check from what they have seen.
+
+An instruction names an object "by the window", "against the wall", "in the corner",
+"by the door", "next to the fridge" or "between the two desks". Those relations are
+about the object's surroundings, which the robot sees as walls (obstacles that are no
+landmark), windows, doors and other landmarks. :class:`Surroundings` is that picture on
+the lattice of cells, built from one scene description (the verifier) or from the whole
+GeoTopoMap (the executor); :func:`relation_holds` answers True, False, or None when the
+cells that decide it have not been seen yet.
+
+What rules cannot observe is not checked here: the room an object is in (the robot
+sees no room names), materials, and relations to open doorways. Those are left to the
+LLM observer and planner.
+
+>>> s = Surroundings(step=1.0)
+>>> s.things[(2, 0)] = ("desk", "brown"); s.things[(2, 1)] = ("window", None)
+>>> s.known |= {(1, 0), (3, 0), (2, -1), (1, 1), (3, 1), (1, -1), (3, -1)}
+>>> relation_holds(LandmarkSpec(label="desk", relation="by_window"), s, (2, 0))
+True
+>>> relation_holds(LandmarkSpec(label="desk", relation="against_wall"), s, (2, 0))
+False
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from maconav.map import CellStatus, GeoTopoMap, snap
+from maconav.types import AnchorSpec, LandmarkSpec, SceneDescription
+
+Cell = tuple[int, int]
+_SIDES4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
+_AROUND8 = (*_SIDES4, (1, 1), (1, -1), (-1, 1), (-1, -1))
+#: Things that make up a room's boundary: "against the wall" and corners are made of them.
+_SOLID = ("wall", "window")
+
+
+@dataclass
+class Surroundings:
+    """What is known about each lattice cell: a labelled thing, a wall, or seen empty."""
+
+    step: float
+    things: dict[Cell, tuple[str, str | None]] = field(default_factory=dict)
+    walls: set[Cell] = field(default_factory=set)
+    known: set[Cell] = field(default_factory=set)
+    """cells seen (free or not); cells in ``things`` and ``walls`` count as seen too"""
+
+    def cell(self, x: float, y: float) -> Cell:
+        return snap(x, y, self.step)
+
+    @classmethod
+    def from_description(cls, description: SceneDescription, step: float) -> Surroundings:
+        s = cls(step)
+        for lm in description.landmarks:
+            s.things[s.cell(lm.x, lm.y)] = (lm.label, lm.color)
+        for x, y in description.obstacles:
+            if s.cell(x, y) not in s.things:
+                s.walls.add(s.cell(x, y))
+        s.known |= {s.cell(x, y) for x, y in (*description.free_space, *description.passable)}
+        return s
+
+    @classmethod
+    def from_map(cls, m: GeoTopoMap) -> Surroundings:
+        s = cls(m.step)
+        for sighting in m.landmarks():
+            s.things[m.lattice(sighting.vertex)] = (sighting.label, sighting.color)
+        for ij, status in m.cells():
+            if status is CellStatus.UNKNOWN:
+                continue
+            s.known.add(ij)
+            if status is CellStatus.OCCUPIED and ij not in s.things:
+                s.walls.add(ij)
+        return s
+
+    def seen(self, c: Cell) -> bool:
+        return c in self.known or c in self.things or c in self.walls
+
+    def solid(self, c: Cell) -> bool:
+        return c in self.walls or self.things.get(c, ("",))[0] in _SOLID
+
+    def footprint(self, c: Cell) -> set[Cell]:
+        """The cells of the object at ``c``: 4-connected cells with its label and colour."""
+        what = self.things.get(c)
+        if what is None:
+            return {c}
+        out, todo = {c}, [c]
+        while todo:
+            x, y = todo.pop()
+            for dx, dy in _SIDES4:
+                n = (x + dx, y + dy)
+                if n not in out and self.things.get(n) == what:
+                    out.add(n)
+                    todo.append(n)
+        return out
+
+
+def _around(cells: Iterable[Cell], offsets: tuple[Cell, ...]) -> set[Cell]:
+    cells = set(cells)
+    return {(x + dx, y + dy) for x, y in cells for dx, dy in offsets} - cells
+
+
+def _is(anchor: AnchorSpec, thing: tuple[str, str | None] | None) -> bool:
+    return thing is not None and thing[0] == anchor.label and \
+        (anchor.color is None or thing[1] == anchor.color)
+
+
+def _decide(found: bool, cells: Iterable[Cell], s: Surroundings) -> bool | None:
+    """True if found; False if every deciding cell has been seen; None otherwise."""
+    if found:
+        return True
+    return False if all(s.seen(c) for c in cells) else None
+
+
+def relation_holds(spec: LandmarkSpec, s: Surroundings, at: Cell) -> bool | None:
+    """Does the spec's relation hold for the object at lattice cell ``at``?
+
+    None: the relation is not one rules observe, or the cells that decide it are unseen.
+    """
+    relation = spec.relation
+    if relation is None:
+        return True
+    cells = s.footprint(at)
+    ring8, ring4 = _around(cells, _AROUND8), _around(cells, _SIDES4)
+    if relation == "by_window":
+        return _decide(any(s.things.get(c, ("",))[0] == "window" for c in ring8), ring8, s)
+    if relation == "against_wall":
+        return _decide(any(c in s.walls for c in ring4), ring4, s)
+    if relation == "by_door":
+        return _decide(any(s.things.get(c, ("",))[0] == "door" for c in ring8), ring8, s)
+    if relation == "in_corner":
+        corner = any((s.solid((x - 1, y)) or s.solid((x + 1, y))) and
+                     (s.solid((x, y - 1)) or s.solid((x, y + 1))) for x, y in cells)
+        return _decide(corner, ring4, s)
+    if relation == "next_to" and spec.anchors:
+        return _decide(any(_is(spec.anchors[0], s.things.get(c)) for c in ring8), ring8, s)
+    if relation == "between" and len(spec.anchors) == 2:
+        a, b = spec.anchors
+        deciding = set()
+        for x, y in cells:
+            for dx, dy in ((1, 0), (0, 1)):
+                p, q = (x - dx, y - dy), (x + dx, y + dy)
+                if p in cells or q in cells:
+                    continue
+                deciding |= {p, q}
+                tp, tq = s.things.get(p), s.things.get(q)
+                if (_is(a, tp) and _is(b, tq)) or (_is(a, tq) and _is(b, tp)):
+                    return True
+        return _decide(False, deciding, s)
+    return None

@@ -1,0 +1,142 @@
+"""The words of indoor navigation: object nouns, colours, materials, states, relations,
+doorway words and navigation verbs.
+
+This is the detector's label set and the instruction language's lexicon, shared by
+whoever writes instructions (``maconav.scenes``) and whoever reads them (the rule-based
+planner). It holds words only; no scene, no ground truth. Extending the language means
+adding words here: a new object category needs its noun in :data:`NOUNS` and its
+glyph in ``maconav.scenes.objects``.
+
+>>> NOUNS["tv"].words, NOUNS["lab bench"].plural
+('TV', 'lab benches')
+>>> category_of("black swivel chair")
+'swivel chair'
+>>> VERBS["make your way to"], VERBS["heading into"]
+('go to', 'enter')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Noun:
+    """How one object category is written."""
+
+    name: str
+    plural: str
+    display: str | None = None
+    """how instructions write it, when not the name ("TV")"""
+
+    @property
+    def words(self) -> str:
+        return self.display or self.name
+
+
+_NOUN_ROWS = (
+    ("desk", "desks"), ("swivel chair", "swivel chairs"), ("printer", "printers"),
+    ("computer", "computers"), ("whiteboard", "whiteboards"), ("cabinet", "cabinets"),
+    ("table", "tables"), ("chair", "chairs"), ("lab bench", "lab benches"),
+    ("fume hood", "fume hoods"), ("microscope", "microscopes"), ("shelf", "shelves"),
+    ("sink", "sinks"), ("sofa", "sofas"), ("armchair", "armchairs"), ("tv", "TVs", "TV"),
+    ("bed", "beds"), ("fridge", "fridges"), ("microwave", "microwaves"),
+    ("coffee machine", "coffee machines"), ("coffee table", "coffee tables"),
+    ("wardrobe", "wardrobes"), ("treadmill", "treadmills"),
+    ("exercise bike", "exercise bikes"), ("dumbbell rack", "dumbbell racks"),
+    ("bench press", "bench presses"), ("mirror", "mirrors"),
+    ("water dispenser", "water dispensers"), ("locker", "lockers"),
+    ("potted plant", "potted plants"), ("bin", "bins"),
+)
+#: Every indoor object category, by name.
+NOUNS: dict[str, Noun] = {row[0]: Noun(*row) for row in _NOUN_ROWS}
+#: Written form (lower case, singular or plural) → category name, longest first, so
+#: "coffee table" is tried before "table".
+_BY_WORDS: dict[str, str] = dict(sorted(
+    {**{n.words.lower(): n.name for n in NOUNS.values()},
+     **{n.plural.lower(): n.name for n in NOUNS.values()}}.items(),
+    key=lambda item: -len(item[0])))
+#: Synonyms a reader understands but no generator writes.
+_SYNONYMS = {"plant": "potted plant", "television": "tv", "trash can": "bin",
+             "rubbish bin": "bin", "refrigerator": "fridge", "office chair": "swivel chair",
+             "bookshelf": "shelf", "monitor": "computer", "couch": "sofa"}
+
+COLOURS: tuple[str, ...] = (
+    "red", "green", "blue", "purple", "yellow", "grey", "black", "white", "brown", "orange",
+    "pink",
+)
+COLOUR_SYNONYMS = {"gray": "grey"}
+MATERIALS: tuple[str, ...] = (
+    "wooden", "metal", "plastic", "fabric", "leather", "glass", "ceramic", "marble",
+)
+#: How a state reads as an adjective in an instruction ("the switched-on TV").
+STATE_WORDS: dict[str, str] = {
+    "on": "switched-on", "off": "switched-off", "open": "open", "closed": "closed",
+    "running": "running", "idle": "idle", "full": "full", "empty": "empty",
+}
+STATE_OF_WORD: dict[str, str] = {w: s for s, w in STATE_WORDS.items()}
+
+#: Anchor-free spatial relations and their surface forms, canonical form first.
+RELATION_WORDS: dict[str, tuple[str, ...]] = {
+    "by_window": ("by the window", "near the window"),
+    "against_wall": ("against the wall",),
+    "in_corner": ("in the corner",),
+    "by_door": ("by the door", "near the door"),
+    "by_doorway": ("by the doorway", "near the doorway"),
+}
+NEXT_TO_WORDS: tuple[str, ...] = ("next to", "beside")
+#: The three ways into a room: an open gap, a door, a glass door.
+DOOR_KINDS: tuple[str, ...] = ("doorway", "door", "glass door")
+
+#: Verb phrase → canonical verb ("go to", "find", "pass through", "enter").
+VERBS: dict[str, str] = {}
+_VERB_ROWS = {
+    "go to": ("go to", "walk to", "head to", "move to", "navigate to", "proceed to", "get to",
+              "go over to", "walk over to", "head over to", "make your way to", "reach",
+              "approach", "visit", "finish at", "stop at", "end at", "end up at",
+              "stop in front of", "come to a stop at", "stop next to", "wait at"),
+    "find": ("find", "locate", "look for", "search for"),
+    "pass through": ("pass through", "go through", "walk through", "cross", "pass",
+                     "walk down", "go along", "walk along", "go down", "walk past",
+                     "go past", "pass by"),
+    "enter": ("enter", "go into", "walk into", "head into", "step into", "move into",
+              "get into", "go inside"),
+}
+#: Gerunds of the verbs' first words ("start by heading to …").
+GERUNDS: dict[str, str] = {
+    "go": "going", "walk": "walking", "head": "heading", "move": "moving",
+    "approach": "approaching", "find": "finding", "make": "making", "navigate": "navigating",
+    "proceed": "proceeding", "locate": "locating", "enter": "entering", "pass": "passing",
+    "step": "stepping", "cross": "crossing", "stop": "stopping", "finish": "finishing",
+    "end": "ending", "come": "coming", "get": "getting", "reach": "reaching",
+    "visit": "visiting", "look": "looking", "search": "searching", "wait": "waiting",
+}
+for _canonical, _forms in _VERB_ROWS.items():
+    for _form in _forms:
+        VERBS[_form] = _canonical
+        _first, _, _rest = _form.partition(" ")
+        VERBS[" ".join(w for w in (GERUNDS.get(_first, _first), _rest) if w)] = _canonical
+ORDINALS: tuple[str, ...] = (
+    "first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth",
+)
+
+
+def category_of(text: str) -> str | None:
+    """The category a noun phrase ends with (singular, plural or synonym), or None."""
+    text = " ".join(text.lower().split())
+    for words, name in _BY_WORDS.items():
+        if text == words or text.endswith(" " + words):
+            return name
+    for words, name in _SYNONYMS.items():
+        if text == words or text.endswith(" " + words):
+            return name
+    return None
+
+
+def category_words(text: str) -> str | None:
+    """The written form of the category ``text`` ends with (to split off modifiers)."""
+    text = " ".join(text.lower().split())
+    for words in (*_BY_WORDS, *_SYNONYMS):
+        if text == words or text.endswith(" " + words):
+            return words
+    return None
