@@ -21,7 +21,7 @@ ALLOWED_ROBOT_MODULES = {"maconav.robots", "maconav.robots.base"}
 
 def guarded_modules() -> list[Path]:
     agents = sorted((SRC / "agents").rglob("*.py"))
-    return [*agents, SRC / "master.py", SRC / "map.py"]
+    return [*agents, SRC / "master.py", SRC / "map.py", SRC / "phrases.py", SRC / "vocabulary.py"]
 
 
 def module_name(path: Path) -> str:

@@ -223,6 +223,10 @@ def parse_object_phrase(text: str, rooms: Sequence[str] | None = None,
         elif beside is not None:
             relation, anchors = "next_to", (parse_anchor(beside.group(1), strict),)
             text = text[: beside.start()]
+    if not strict and category_words(text) is None:
+        # free English may stack relations ("near the window in the corner"): the first
+        # one read is kept, the rest of the phrase after the head is dropped
+        text = re.split(r" (?:by|near|against|next to|beside|between|in|on|at) ", text)[0]
     category, attrs, _ = split_head(text, strict)
     return ObjectRef(category, attrs.get("color"), attrs.get("material"), attrs.get("state"),
                      relation, anchors, room)

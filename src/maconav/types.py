@@ -255,6 +255,8 @@ class LandmarkSpec(Model):
         words = [STATE_WORDS.get(self.state) if self.state else None, self.color,
                  self.label or "object"]
         text = " ".join(w for w in words if w)
+        if self.relation == "in_corner" and self.room is not None:
+            return f"{text} in the corner of the {self.room}"
         if self.relation in RELATION_WORDS:
             text += " " + RELATION_WORDS[self.relation][0]
         elif self.relation == "next_to" and self.anchors:

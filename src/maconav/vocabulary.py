@@ -56,10 +56,10 @@ _BY_WORDS: dict[str, str] = dict(sorted(
     {**{n.words.lower(): n.name for n in NOUNS.values()},
      **{n.plural.lower(): n.name for n in NOUNS.values()}}.items(),
     key=lambda item: -len(item[0])))
-#: Synonyms a reader understands but no generator writes.
-_SYNONYMS = {"plant": "potted plant", "television": "tv", "trash can": "bin",
-             "rubbish bin": "bin", "refrigerator": "fridge", "office chair": "swivel chair",
-             "bookshelf": "shelf", "monitor": "computer", "couch": "sofa"}
+#: Synonyms a reader understands but no generator writes. A bare word another detector
+#: may report as its own label ("plant" on the Limo demo) is no synonym.
+_SYNONYMS = {"television": "tv", "trash can": "bin", "rubbish bin": "bin",
+             "refrigerator": "fridge", "office chair": "swivel chair", "couch": "sofa"}
 
 COLOURS: tuple[str, ...] = (
     "red", "green", "blue", "purple", "yellow", "grey", "black", "white", "brown", "orange",
