@@ -82,6 +82,10 @@ class MasterConfig(Model):
     max_steps_per_subtask: int = Field(default=150, ge=0)
     retrieve_k: int = Field(default=3, ge=0)
     local_reflection: bool = True
+    coordination: bool = Field(
+        default=True, description="false: no Master (the no-master ablation): the agents "
+        "run as a fixed pipeline: subtasks in plan order, only the focused one verified, no "
+        "reflection, no memory checks, outcomes never compared with expectations")
 
 
 @dataclass
@@ -230,7 +234,8 @@ class Master:
 
     def _perception(self, robot: Robot, state: EpisodeState) -> Transition:
         pending = state.pending()
-        state.focus = self.executor.choose(pending, self.memory.history)
+        state.focus = self.executor.choose(pending, self.memory.history) \
+            if self.config.coordination else pending[0]
         views = self._timed_env(state, robot.observe)
         state.view_turns += views.turns_used
         state.description = self.observer.describe(views, state.focus)
@@ -243,7 +248,8 @@ class Master:
         history = self.memory.history
         self.executor.update_map(description.pose, description, t)
         state.reflections = []
-        local = self.local if self.config.local_reflection else None
+        local = self.local if self.config.local_reflection and self.config.coordination \
+            else None
         if local is not None:
             self._assess_cues(state, description, t)
         proposal = self.executor.decide(subtask, description, history)
@@ -333,6 +339,8 @@ class Master:
         evidence = []
         while True:
             pending = state.pending()
+            if not self.config.coordination:
+                pending = [s for s in pending if s is state.focus] or pending[:1]
             for subtask in pending:
                 verdict = self.planner.verify(subtask, state.description, self.memory.history)
                 if verdict.done:

@@ -20,6 +20,7 @@ import subprocess
 import time
 from collections.abc import Callable
 from contextlib import closing
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -76,6 +77,27 @@ class EpisodeResult(Model):
         return data
 
 
+class EpisodeFailure(Model):
+    """An episode that raised instead of finishing: one line of errors.jsonl."""
+
+    suite: str
+    index: int
+    seed: int
+    error: str
+    where: str = ""
+
+
+@dataclass
+class EpisodeOutput:
+    """What one episode produced: its result (or failure) and its trace files' text."""
+
+    index: int
+    result: EpisodeResult | None
+    failure: EpisodeFailure | None = None
+    trace: str = ""
+    calls: str = ""
+
+
 class RunManifest(Model):
     run_id: str
     created: str
@@ -108,7 +130,7 @@ def run_episode(
     ``on_calls`` receives the episode's LLM call records.
     """
     if runtime is None:
-        own = llm_runtime(config.llm)
+        own = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
         if own is not None:
             with closing(own):
                 return run_episode(config, index, on_event, bank, writable, own, on_calls)
@@ -199,6 +221,7 @@ class RunWriter:
         self.out = out
         self.config = config
         self.episodes_path = out / "episodes.jsonl"
+        self.errors_path = out / "errors.jsonl"
         (out / "traces").mkdir(parents=True, exist_ok=True)
         manifest_path = out / "run.json"
         if manifest_path.exists():
@@ -252,6 +275,19 @@ class RunWriter:
             fh.write(result.model_dump_json() + "\n")
             fh.flush()
 
+    def write(self, output: EpisodeOutput) -> None:
+        """An episode's trace files, then its line: a result, or a failure in
+        errors.jsonl."""
+        if output.failure is not None:
+            with self.errors_path.open("a", encoding="utf-8") as fh:
+                fh.write(output.failure.model_dump_json() + "\n")
+            return
+        assert output.result is not None
+        self.trace_file(output.index).write_text(output.trace, encoding="utf-8")
+        if output.calls:
+            self.calls_file(output.index).write_text(output.calls, encoding="utf-8")
+        self.append(output.result)
+
     def summary(self, metrics: SuiteMetrics) -> None:
         (self.out / "summary.json").write_text(metrics.model_dump_json(indent=2))
 
@@ -261,52 +297,85 @@ def run_suite(
     out: Path | None = None,
     progress: Callable[[EpisodeResult], None] | None = None,
     on_event: Callable[[int, TraceEvent], None] | None = None,
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    on_failure: Callable[[EpisodeFailure], None] | None = None,
 ) -> tuple[SuiteMetrics, list[EpisodeResult]]:
-    """Run ``config.episodes`` episodes (resuming into ``out`` if given) and aggregate."""
-    get_suite(config.suite)  # fail fast on a bad name, before any file is written
-    get_ablation(config.ablation)
-    runtime = llm_runtime(config.llm)
+    """Run ``config.episodes`` episodes (resuming into ``out`` if given) and aggregate.
+
+    ``workers`` processes (or Ray tasks with ``backend="ray"``, on the cluster at
+    ``address`` or a local instance) run them; each finished episode is one flushed line
+    of ``episodes.jsonl`` as it arrives. An episode that raises is recorded in
+    ``errors.jsonl`` and left out of the metrics; a resumed run tries it again.
+    ``on_event`` (live trace events) needs the in-process backend.
+    """
+    # the backends run episodes with this module's run_episode: imported here, not above
+    from maconav.eval.backends import check_parallel, make_backend
+
+    check_parallel(config, workers, backend)  # fail fast, before any file is written
+    runtime = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
+    parallel = workers > 1 or backend != "local"
+    if parallel and on_event is not None:
+        raise ValueError("live trace events need --workers 1 and the local backend")
+    runner = None
     try:
         writer = RunWriter(out, config, runtime.describe() if runtime else None) \
             if out is not None else None
         done = writer.finished() if writer else {}
-        results = []
-        for index in range(config.episodes):
-            if index in done:
-                result = done[index]
-            else:
-                result = _run_and_write(config, index, writer, runtime, on_event)
-            results.append(result)
-            if progress is not None:
-                progress(result)
+        todo = [i for i in range(config.episodes) if i not in done]
+        if on_event is not None:
+            results = dict(done)
+            for index in todo:
+                results[index] = _run_and_write(config, index, writer, runtime, on_event)
+                if progress is not None:
+                    progress(results[index])
+        else:
+            results = dict(done)
+            for result in done.values():
+                if progress is not None:
+                    progress(result)
+            runner = make_backend(backend, workers, runtime, address)  # type: ignore[arg-type]
+            for output in runner.run(config, todo):
+                if writer is not None:
+                    writer.write(output)
+                if output.failure is not None:
+                    if on_failure is not None:
+                        on_failure(output.failure)
+                    continue
+                assert output.result is not None
+                results[output.index] = output.result
+                if progress is not None:
+                    progress(output.result)
     finally:
+        if runner is not None:
+            runner.close()
         if runtime is not None:
             runtime.close()
-    metrics = suite_metrics([r.metrics for r in results])
+    ordered = [results[i] for i in sorted(results)]
+    metrics = suite_metrics([r.metrics for r in ordered])
     if writer is not None:
         writer.summary(metrics)
-    return metrics, results
+    return metrics, ordered
 
 
 def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
                    runtime: LLMRuntime | None,
-                   on_event: Callable[[int, TraceEvent], None] | None) -> EpisodeResult:
+                   on_event: Callable[[int, TraceEvent], None]) -> EpisodeResult:
+    """One episode in this process with live events (``maconav run``)."""
     trace: list[TraceEvent] = []
     calls: list[CallRecord] = []
 
     def collect(event: TraceEvent) -> None:
         trace.append(event)
-        if on_event is not None:
-            on_event(index, event)
+        on_event(index, event)
 
     result = run_episode(config, index, on_event=collect, runtime=runtime,
                          on_calls=calls.extend)
     if writer is not None:
-        writer.trace_file(index).write_text("".join(e.model_dump_json() + "\n" for e in trace))
-        if calls:
-            writer.calls_file(index).write_text(
-                "".join(c.model_dump_json() + "\n" for c in calls))
-        writer.append(result)
+        writer.write(EpisodeOutput(index, result, None,
+                             "".join(e.model_dump_json() + "\n" for e in trace),
+                             "".join(c.model_dump_json() + "\n" for c in calls)))
     return result
 
 
