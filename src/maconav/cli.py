@@ -2,6 +2,7 @@
 
     maconav run [--suite S] [--seed N] [--out DIR]       one episode, readable trace
     maconav eval --suite S --episodes N [--json] …      a suite, metrics table
+    maconav ablate --suite S --episodes N [--rows …]    the paper's ablation tables
     maconav transfer --suite S --warmup 50 --test 20 …  experience transfer, warm vs cold
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
@@ -21,7 +22,8 @@ from pathlib import Path
 from typing import Any, get_args
 
 from maconav.config import ConfigError, RunConfig, StructuredMode, load_config
-from maconav.eval.ablations import ABLATIONS, UnknownAblationError
+from maconav.eval.ablate import expand_rows, moved_beyond, run_ablations
+from maconav.eval.ablations import ABLATIONS, TABLES, AblationNotApplicable, UnknownAblationError
 from maconav.eval.metrics import format_table
 from maconav.eval.runner import (
     RunError,
@@ -47,6 +49,13 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
+    return value
+
+
+def _at_least_one(text: str) -> int:
+    value = _non_negative(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
     return value
 
 
@@ -110,6 +119,26 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_non_negative, required=True)
     ev.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
     ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
+    parallel = _Parser(add_help=False)
+    parallel.add_argument("--workers", type=_at_least_one, default=1,
+                          help="episodes run in this many processes (default 1: in process)")
+    parallel.add_argument("--backend", choices=("local", "ray"), default="local",
+                          help="local processes, or Ray tasks (default local)")
+    parallel.add_argument("--ray-address", metavar="ADDRESS",
+                          help="a Ray cluster (ray.init(address=...)); default: a local "
+                               "instance with --workers CPUs")
+    for action in parallel._actions:
+        ev._add_action(action)
+
+    ab = sub.add_parser("ablate", parents=[common, parallel],
+                        help="the paper's ablation tables on one suite")
+    ab.add_argument("--suite", required=True)
+    ab.add_argument("--episodes", type=_non_negative, required=True)
+    ab.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
+    ab.add_argument("--rows", help="ablation or table names, comma-separated (default: the "
+                                   "framework table); tables: " + ", ".join(TABLES))
+    ab.add_argument("--json", action="store_true",
+                    help="last stdout line: {row: eval --json metrics, or null}")
 
     tr = sub.add_parser("transfer", parents=[common],
                         help="warm-up episodes fill a bank; test episodes warm vs cold")
@@ -237,11 +266,15 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         bars[0].update(1)
         bars[0].set_postfix(success=result.metrics.success)
 
+    failures: list[Any] = []
     try:
-        metrics, results = run_suite(config, out, progress=progress)
+        metrics, results = run_suite(config, out, progress=progress, workers=args.workers,
+                                     backend=args.backend, address=args.ray_address,
+                                     on_failure=failures.append)
     finally:
         for bar in bars:
             bar.close()
+    _print_failures(failures, out)
     print(format_table({f"{config.suite} ({config.ablation})": metrics}))
     _print_usage(sum(r.metrics.llm_calls for r in results),
                  sum(r.metrics.NL for r in results),
@@ -249,6 +282,55 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(f"run directory: {out}")
     if args.json:
         print(metrics_json(config, metrics))
+    return 0
+
+
+def _print_failures(failures: Sequence[Any], out: Path) -> None:
+    for failure in failures[:5]:
+        print(f"episode {failure.index} (seed {failure.seed}) raised {failure.error}",
+              file=sys.stderr)
+    if failures:
+        print(f"{len(failures)} episodes raised and are left out of the metrics; see "
+              f"{out / 'errors.jsonl'} (a rerun into the same --out tries them again)",
+              file=sys.stderr)
+
+
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    rows = expand_rows(args.rows)
+    config = _config(args, suite=args.suite, episodes=args.episodes,
+                     seed_offset=args.seed_offset)
+    out = args.out or default_run_dir(config).with_name(
+        default_run_dir(config).name.rsplit("-", 1)[0] + "-ablate")
+    failures: list[Any] = []
+    with tqdm(total=len(rows) * config.episodes, file=sys.stderr, desc="ablate",
+              unit="ep", delay=0.5) as bar:
+        def progress(row: str, result: Any) -> None:
+            bar.update(1)
+            bar.set_postfix(row=row)
+
+        table_rows = run_ablations(config, rows, out, workers=args.workers,
+                                   backend=args.backend, address=args.ray_address,
+                                   progress=progress,
+                                   on_failure=lambda row, f: failures.append(f))
+    _print_failures(failures, out)
+    print(f"{config.suite}, {config.episodes} episodes from seed {config.seed_offset}; "
+          f"95% bootstrap intervals in brackets")
+    print(format_table({r.name: r.metrics for r in table_rows},
+                       {r.name: r.intervals for r in table_rows}))
+    full = next((r for r in table_rows if r.name == "full" and r.metrics is not None), None)
+    for row in table_rows:
+        if row.not_applicable is not None:
+            print(f"{row.name}: not applicable ({row.not_applicable})")
+        elif full is not None and row is not full:
+            moved = moved_beyond(row, full)
+            print(f"{row.name}: beyond the full row's intervals: "
+                  f"{', '.join(moved) if moved else 'nothing'}")
+    print(f"run directories: {out}/<row>")
+    if args.json:
+        print(json.dumps({r.name: metrics_record(config, r.metrics)
+                          if r.metrics is not None else None for r in table_rows}))
     return 0
 
 
@@ -299,7 +381,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 1 if diffs else 0
 
 
-_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "transfer": _cmd_transfer,
+_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate,
+             "transfer": _cmd_transfer,
              "suites": _cmd_suites, "compare": _cmd_compare}
 
 
@@ -317,7 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
-            RunError, BankError, LLMError, RobotError) as exc:
+            RunError, BankError, LLMError, RobotError, AblationNotApplicable) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

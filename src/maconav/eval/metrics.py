@@ -272,11 +272,27 @@ def _cell(value: float | None, percent: bool) -> str:
     return f"{100 * value:.1f}" if percent else f"{value:.2f}"
 
 
-def format_table(rows: Mapping[str, SuiteMetrics]) -> str:
-    """A plain-text table like the paper's: a header, then one line per row name."""
+def format_table(rows: Mapping[str, SuiteMetrics | None],
+                 intervals: Mapping[str, Mapping[str, tuple[float, float] | None]] | None
+                 = None) -> str:
+    """A plain-text table like the paper's: a header, then one line per row name.
+
+    ``intervals`` (row → metric → (lo, hi)) adds each metric's 95% interval in
+    brackets; a row whose metrics are None reads "n/a".
+    """
+    def cell(name: str, field: str, percent: bool) -> str:
+        m = rows[name]
+        if m is None:
+            return "n/a"
+        text = _cell(getattr(m, field), percent)
+        ci = (intervals or {}).get(name, {}).get(field)
+        if ci is not None:
+            text += f" [{_cell(ci[0], percent)}, {_cell(ci[1], percent)}]"
+        return text
+
     lines = [[""] + [title for title, _, _ in _COLUMNS]]
-    lines += [[name] + [_cell(getattr(m, field), percent) for _, field, percent in _COLUMNS]
-              for name, m in rows.items()]
+    lines += [[name] + [cell(name, field, percent) for _, field, percent in _COLUMNS]
+              for name in rows]
     widths = [max(len(line[i]) for line in lines) for i in range(len(_COLUMNS) + 1)]
     return "\n".join(
         "  ".join(text.ljust(w) if i == 0 else text.rjust(w)
