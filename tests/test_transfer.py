@@ -33,7 +33,8 @@ def test_ablation_rows_switch_the_right_parts() -> None:
     assert not no_memory.memory.retrieval and no_memory.memory.keep_history == 1
     assert get_ablation("no-verification").build(HASHING, 1.0).planner.evidence == 1
     for ablation in ABLATIONS.values():
-        assert ablation.description and set(ablation.backends) >= {"planner", "memory"}
+        wanted = {"agent"} if ablation.navigator is not None else {"planner", "memory"}
+        assert ablation.description and set(ablation.backends) >= wanted
 
 
 def test_glass_blocks_motion_lets_sight_through_and_keeps_another_route() -> None:

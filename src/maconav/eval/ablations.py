@@ -14,6 +14,7 @@ belong to the paper's tables: ``framework`` (Table "MA-CoNav core components"),
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 
@@ -24,6 +25,7 @@ from maconav.agents import (
     RuleBasedPlanner,
     SemanticObserver,
 )
+from maconav.agents.baselines.base import Navigator
 from maconav.agents.direct import (
     FrontCameraObserver,
     GreedyExecutor,
@@ -35,11 +37,13 @@ from maconav.agents.direct import (
 from maconav.agents.protocols import Executor, GlobalReflector, Observer, Planner
 from maconav.agents.reflection import RuleBasedGlobalReflector
 from maconav.config import LLMConfig, RunConfig
+from maconav.eval.llm_runtime import LLMRuntime
 from maconav.experience import Encoder, ExperienceBank, HashingEncoder, default_encoder
+from maconav.llm.types import Decoding
 from maconav.master import Master
 from maconav.types import Model
 
-TABLES = ("framework", "planner", "executor", "memory", "reflection", "models")
+TABLES = ("framework", "planner", "executor", "memory", "reflection", "models", "baselines")
 
 
 class UnknownAblationError(KeyError):
@@ -68,6 +72,10 @@ class Switches(Model):
     global_reflection: bool = True
 
 
+#: Builds a baseline for one episode: (config, step, the run's LLM runtime or None).
+NavigatorFactory = Callable[[RunConfig, float, LLMRuntime | None], Navigator]
+
+
 @dataclass(frozen=True)
 class Ablation:
     name: str
@@ -75,10 +83,28 @@ class Ablation:
     description: str
     switches: Switches
     requires_llm: bool = False
-    """a models row: it compares LLM configurations, so rule-based agents cannot run it"""
+    """a models row or an LLM baseline: rule-based agents cannot run it"""
+    navigator: NavigatorFactory | None = None
+    """a baseline row: builds its own agent instead of the Master"""
+    privileged: bool = False
+    """a reference row that reads the simulator's ground truth (the BabyAI bot)"""
+
+    def navigator_for(self, config: RunConfig, step: float, bank: ExperienceBank | None = None,
+                      writable: bool = True, runtime: LLMRuntime | None = None) -> Navigator:
+        """The agent that runs one episode of this row: a baseline, or the Master (with
+        the runtime's LLM agents installed when there is one)."""
+        if self.navigator is not None:
+            return self.navigator(config, step, runtime)
+        master = self.build(config, step, bank=bank, writable=writable)
+        if runtime is not None:
+            runtime.install(master)
+        return master
 
     @property
     def backends(self) -> dict[str, str]:
+        if self.navigator is not None:
+            return {"agent": f"baseline {self.name}" + (" (privileged)" if self.privileged
+                                                        else "")}
         on = self.switches
         return {
             "master": "rule-based" if on.master else "off (fixed pipeline)",
@@ -124,9 +150,15 @@ class Ablation:
         if not self.requires_llm:
             return llm
         if llm.base_url is None:
+            if self.navigator is not None:
+                raise AblationNotApplicable(
+                    f"baseline {self.name!r} is an LLM agent; give --llm, or run its "
+                    f"rule-based counterpart {self.name}-rules")
             raise AblationNotApplicable(
                 f"ablation {self.name!r} compares LLM configurations; give --llm (with "
                 f"rule-based agents it is not applicable)")
+        if self.navigator is not None:
+            return llm
         update: dict[str, object] = {"vision": True}
         if self.name == "mllm-only":
             observer = llm.role("observer")
@@ -219,6 +251,50 @@ ABLATIONS: dict[str, Ablation] = {a.name: a for a in (
     _row("mllm+llm", "models", "a multimodal model observes, a text LLM plans, executes and "
          "reflects", requires_llm=True),
 )}
+
+
+def _baseline(module: str, llm: bool) -> NavigatorFactory:
+    """A factory for ``maconav.agents.baselines.<module>``: its LLM agent on the run's
+    planner backend, or its rule-based counterpart."""
+    def factory(config: RunConfig, step: float, runtime: LLMRuntime | None) -> Navigator:
+        from importlib import import_module
+
+        build = import_module(f"maconav.agents.baselines.{module}").build
+        if not llm:
+            return build(step)  # type: ignore[no-any-return]
+        assert runtime is not None, "the harness checks requires_llm before building"
+        return build(step, backend=runtime.backends["planner"],  # type: ignore[no-any-return]
+                     ledger=runtime.ledger, max_reasks=runtime.config.max_reasks,
+                     decoding=Decoding(temperature=runtime.config.temperature,
+                                       max_tokens=runtime.config.max_tokens))
+    return factory
+
+
+def _babyai_bot(config: RunConfig, step: float, runtime: LLMRuntime | None) -> Navigator:
+    from maconav.eval.privileged import BabyAIBotNavigator
+
+    return BabyAIBotNavigator()
+
+
+_BASELINES = (
+    ("navgpt", "NavGPT-style single agent: one LLM call per step reasoning over the text "
+               "observation and the history"),
+    ("mapgpt", "MapGPT-style single agent: the topological map and a multi-step plan in the "
+               "prompt; one LLM call per plan"),
+    ("coela", "CoELA-style modular agent: perception, memory, planning over an enumerated "
+              "list of high-level plans (one LLM call per plan), execution"),
+)
+ABLATIONS.update({a.name: a for name, text in _BASELINES for a in (
+    Ablation(name, "baselines", text, Switches(), requires_llm=True,
+             navigator=_baseline(name, llm=True)),
+    Ablation(f"{name}-rules", "baselines", f"{text.split(':')[0]} with rules in place of the "
+             "LLM: one monolithic policy, no roles, runs offline", Switches(),
+             navigator=_baseline(name, llm=False)),
+)})
+ABLATIONS["babyai-bot"] = Ablation(
+    "babyai-bot", "baselines", "PRIVILEGED reference: BabyAI's expert bot, which reads the "
+    "full grid and the instruction's ground truth (BabyAI suites only)", Switches(),
+    navigator=_babyai_bot, privileged=True)
 
 
 def table(name: str) -> list[Ablation]:

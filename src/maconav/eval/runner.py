@@ -136,16 +136,14 @@ def run_episode(
                 return run_episode(config, index, on_event, bank, writable, own, on_calls)
     suite = get_suite(config.suite)
     seed = config.seed_offset + index
-    master = get_ablation(config.ablation).build(config, suite.cell_size, bank=bank,
-                                                 writable=writable)
-    if runtime is not None:
-        runtime.install(master)
+    navigator = get_ablation(config.ablation).navigator_for(
+        config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
     started = time.perf_counter()
     with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
-        record = master.run_episode(robot, robot.env.mission, on_event=on_event)
+        record = navigator.run_episode(robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
     total = time.perf_counter() - started
