@@ -321,10 +321,12 @@ class GeoTopoMap:
 
     def to_networkx(self) -> networkx.Graph:
         """An undirected graph with node attrs pos, status, landmarks; blocked edges are in
-        ``G.graph["blocked"]`` rather than among the edges."""
+        ``G.graph["blocked"]`` rather than among the edges, the pose trail in
+        ``G.graph["trail"]``. ``networkx.node_link_data`` makes it JSON."""
         import networkx
 
-        graph = networkx.Graph(step=self.step, blocked=sorted(self._blocked))
+        graph = networkx.Graph(step=self.step, blocked=sorted(self._blocked),
+                               trail=[(p.x, p.y) for p in self._poses])
         phrases: dict[int, list[str]] = {}
         for s in self.landmarks():
             phrases.setdefault(s.vertex, []).append(s.phrase())
@@ -339,49 +341,8 @@ class GeoTopoMap:
         return graph
 
     def plot(self, ax: Any = None) -> Any:
-        """Draw vertices by status, edges, blocked edges (dashed red), landmarks and the pose
-        trail with matplotlib (optional dependency); returns the axes."""
-        if ax is None:
-            import matplotlib.pyplot as plt
-
-            _, ax = plt.subplots()
-        for a, b in self._edges():
-            (xa, ya), (xb, yb) = self.position(a), self.position(b)
-            ax.plot([xa, xb], [ya, yb], color="grey", linewidth=1, zorder=1)
-        for a, b in sorted(self._blocked):
-            (xa, ya), (xb, yb) = self.position(a), self.position(b)
-            ax.plot([xa, xb], [ya, yb], color="red", linestyle="--", linewidth=1.5, zorder=2)
-        for status in CellStatus:
-            points = [self.position(v) for v, s in enumerate(self._status) if s is status]
-            if points:
-                xs, ys = zip(*points, strict=True)
-                ax.scatter(
-                    xs,
-                    ys,
-                    c=_STATUS_COLORS[status],
-                    s=30,
-                    zorder=3,
-                    label=status.value,
-                    edgecolors="none",
-                )
-        if self._poses:
-            ax.plot(
-                [p.x for p in self._poses],
-                [p.y for p in self._poses],
-                color="tab:blue",
-                linewidth=2,
-                alpha=0.6,
-                zorder=4,
-                label="trail",
-            )
-        for s in self.landmarks():
-            x, y = self.position(s.vertex)
-            ax.annotate(
-                s.phrase(), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, zorder=5
-            )
-        ax.set_aspect("equal")
-        ax.legend(loc="best", fontsize=7)
-        return ax
+        """Draw the map with :func:`plot_graph`; returns the axes."""
+        return plot_graph(self.to_networkx(), ax)
 
     # ------------------------------------------------------------------ internals
 
@@ -417,3 +378,37 @@ class GeoTopoMap:
             for u in sorted(ns):
                 if v < u:
                     yield v, u
+
+
+def plot_graph(graph: Any, ax: Any = None) -> Any:
+    """Draw a map graph (:meth:`GeoTopoMap.to_networkx`, or one read back from JSON):
+    vertices by status, edges, blocked edges (dashed red), landmarks and the pose trail,
+    with matplotlib (optional dependency); returns the axes."""
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots()
+    pos = {v: tuple(data["pos"]) for v, data in graph.nodes(data=True)}
+    for a, b in graph.edges():
+        (xa, ya), (xb, yb) = pos[a], pos[b]
+        ax.plot([xa, xb], [ya, yb], color="grey", linewidth=1, zorder=1)
+    for a, b in graph.graph.get("blocked", []):
+        (xa, ya), (xb, yb) = pos[a], pos[b]
+        ax.plot([xa, xb], [ya, yb], color="red", linestyle="--", linewidth=1.5, zorder=2)
+    for status in CellStatus:
+        points = [pos[v] for v, data in graph.nodes(data=True) if data["status"] == status.value]
+        if points:
+            xs, ys = zip(*points, strict=True)
+            ax.scatter(xs, ys, c=_STATUS_COLORS[status], s=30, zorder=3, label=status.value,
+                       edgecolors="none")
+    trail = graph.graph.get("trail", [])
+    if trail:
+        ax.plot([p[0] for p in trail], [p[1] for p in trail], color="tab:blue", linewidth=2,
+                alpha=0.6, zorder=4, label="trail")
+    for v, data in graph.nodes(data=True):
+        for phrase in data.get("landmarks", []):
+            ax.annotate(phrase, pos[v], textcoords="offset points", xytext=(4, 4), fontsize=7,
+                        zorder=5)
+    ax.set_aspect("equal")
+    ax.legend(loc="best", fontsize=7)
+    return ax

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import TypeVar
 
+from networkx import node_link_data
 from pydantic import Field
 
 from maconav.agents.protocols import (
@@ -200,6 +201,7 @@ class Master:
             view_turns=state.view_turns, wall_env_s=state.wall_env_s,
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
+            extra={"map": node_link_data(self.executor.map.to_networkx(), edges="edges")},
         )
 
     def run_episode(self, robot: Robot, instruction: str,

@@ -25,9 +25,9 @@ from maconav.config import RunConfig
 from maconav.eval import runner
 from maconav.eval.ablations import get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.runner import EpisodeFailure, EpisodeOutput
+from maconav.eval.runner import EpisodeFailure, EpisodeOutput, episode_output
 from maconav.tasks.suites import get_suite
-from maconav.types import CallRecord, TraceEvent
+from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
 BackendName = Literal["local", "ray"]
 
@@ -55,20 +55,19 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
     """
     trace: list[TraceEvent] = []
     calls: list[CallRecord] = []
+    records: list[EpisodeRecord] = []
     try:
         if runtime is None and own_runtime:
             runtime = _worker_runtime(config)
         result = runner.run_episode(config, index, on_event=trace.append, runtime=runtime,
-                             on_calls=calls.extend)
+                                    on_calls=calls.extend, on_record=records.append)
     except Exception as exc:  # an episode's failure is data; the run goes on
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         return EpisodeOutput(index, None, EpisodeFailure(
             suite=config.suite, index=index, seed=config.seed_offset + index,
             error=f"{type(exc).__name__}: {exc}",
             where=f"{frame.filename}:{frame.lineno}" if frame else ""))
-    return EpisodeOutput(index, result, None,
-                         "".join(e.model_dump_json() + "\n" for e in trace),
-                         "".join(c.model_dump_json() + "\n" for c in calls))
+    return episode_output(index, result, trace, calls, records[0])
 
 
 class EpisodeBackend(Protocol):

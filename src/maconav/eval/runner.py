@@ -96,6 +96,8 @@ class EpisodeOutput:
     failure: EpisodeFailure | None = None
     trace: str = ""
     calls: str = ""
+    map: str = ""
+    """the agents' final map as node-link JSON (Master rows), for reports"""
 
 
 class RunManifest(Model):
@@ -121,19 +123,22 @@ def run_episode(
     writable: bool = True,
     runtime: LLMRuntime | None = None,
     on_calls: Callable[[list[CallRecord]], None] | None = None,
+    on_record: Callable[[EpisodeRecord], None] | None = None,
 ) -> EpisodeResult:
     """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it.
 
     ``bank`` carries experience across episodes (a fresh empty bank otherwise);
     ``writable=False`` keeps this episode's post-mortem out of it. ``runtime`` holds
     the run's LLM backends (built from ``config.llm`` for this episode alone if None);
-    ``on_calls`` receives the episode's LLM call records.
+    ``on_calls`` receives the episode's LLM call records, ``on_record`` the agents'
+    whole record (steps, trace, and the map graph in ``extra["map"]`` for the Master).
     """
     if runtime is None:
         own = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
         if own is not None:
             with closing(own):
-                return run_episode(config, index, on_event, bank, writable, own, on_calls)
+                return run_episode(config, index, on_event, bank, writable, own, on_calls,
+                                   on_record)
     suite = get_suite(config.suite)
     seed = config.seed_offset + index
     navigator = get_ablation(config.ablation).navigator_for(
@@ -154,6 +159,8 @@ def run_episode(
                               cost_usd=usage.cost_usd, reflection=reflection)
     if on_calls is not None:
         on_calls(record.calls)
+    if on_record is not None:
+        on_record(record)
     if metrics.success and metrics.NL < judge.oracle_actions:
         raise OracleViolation(f"seed {seed}: success in {metrics.NL} < L* = "
                               f"{judge.oracle_actions} actions")
@@ -264,6 +271,10 @@ class RunWriter:
     def trace_file(self, index: int) -> Path:
         return self.out / "traces" / f"episode-{index:05d}.jsonl"
 
+    def map_file(self, index: int) -> Path:
+        """The agents' final GeoTopoMap, node-link JSON (absent for baselines)."""
+        return self.out / "traces" / f"episode-{index:05d}.map.json"
+
     def calls_file(self, index: int) -> Path:
         """The episode's LLM call records, one per line (absent without LLM calls)."""
         return self.out / "traces" / f"episode-{index:05d}.calls.jsonl"
@@ -284,10 +295,22 @@ class RunWriter:
         self.trace_file(output.index).write_text(output.trace, encoding="utf-8")
         if output.calls:
             self.calls_file(output.index).write_text(output.calls, encoding="utf-8")
+        if output.map:
+            self.map_file(output.index).write_text(output.map, encoding="utf-8")
         self.append(output.result)
 
     def summary(self, metrics: SuiteMetrics) -> None:
         (self.out / "summary.json").write_text(metrics.model_dump_json(indent=2))
+
+
+def episode_output(index: int, result: EpisodeResult, trace: list[TraceEvent],
+                   calls: list[CallRecord], record: EpisodeRecord) -> EpisodeOutput:
+    """What the run directory keeps of a finished episode."""
+    graph = record.extra.get("map")
+    return EpisodeOutput(index, result, None,
+                         "".join(e.model_dump_json() + "\n" for e in trace),
+                         "".join(c.model_dump_json() + "\n" for c in calls),
+                         json.dumps(graph) if graph is not None else "")
 
 
 def run_suite(
@@ -368,12 +391,11 @@ def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
         trace.append(event)
         on_event(index, event)
 
+    records: list[EpisodeRecord] = []
     result = run_episode(config, index, on_event=collect, runtime=runtime,
-                         on_calls=calls.extend)
+                         on_calls=calls.extend, on_record=records.append)
     if writer is not None:
-        writer.write(EpisodeOutput(index, result, None,
-                             "".join(e.model_dump_json() + "\n" for e in trace),
-                             "".join(c.model_dump_json() + "\n" for c in calls)))
+        writer.write(episode_output(index, result, trace, calls, records[0]))
     return result
 
 
