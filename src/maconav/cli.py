@@ -4,6 +4,7 @@
     maconav eval --suite S --episodes N [--json] …      a suite, metrics table
     maconav ablate --suite S --episodes N [--rows …]    the paper's ablation tables
     maconav transfer --suite S --warmup 50 --test 20 …  experience transfer, warm vs cold
+    maconav report RUN_DIR… [--out DIR]                 Markdown tables and PNG figures
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
     maconav run --robot limo-serial --port PATH         one episode on an AgileX Limo
@@ -113,6 +114,9 @@ def _parser() -> argparse.ArgumentParser:
                                            "room's three targets)")
     run.add_argument("--step", type=_positive, default=0.25,
                      help="real robots: δ, metres per MoveForward (default 0.25)")
+    run.add_argument("--render", nargs="?", const=True, metavar="GIF",
+                     help="minigrid: save the episode's top-down frames as a GIF (default "
+                          "<run directory>/episode.gif)")
 
     ev = sub.add_parser("eval", parents=[common], help="evaluate a suite")
     ev.add_argument("--suite", required=True, help="suite name, or babyai:<env id>")
@@ -154,6 +158,11 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("rosbridge-server", add_help=False,
                    help="a simulated base behind a rosbridge websocket (see --help)")
     sub.add_parser("suites", help="list the registered suites")
+    rep = sub.add_parser("report", help="Markdown tables and PNG figures of finished runs")
+    rep.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    rep.add_argument("--out", type=Path, help="where report.md and figures/ go (default "
+                                              "RUN_DIR/report for one run, ./report for "
+                                              "several)")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
     cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
     return parser
@@ -198,7 +207,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"OSR {int(m.oracle_success)}  SPL {m.spl:.3f}  "
           f"KPA {m.key_points_reached}/{m.key_points}")
     _print_usage(m.llm_calls, m.NL, list(results[0].llm.values()))
+    if args.render:
+        from maconav.eval.report import save_gif
+
+        gif = out / "episode.gif" if args.render is True else Path(args.render)
+        print(f"frames: {save_gif(config, result, gif)}")
     print(f"run directory: {out}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from maconav.eval.report import write_report
+
+    out = args.out or (args.runs[0] / "report" if len(args.runs) == 1 else Path("report"))
+    print(f"report: {write_report(list(args.runs), out)}")
     return 0
 
 
@@ -381,7 +403,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 1 if diffs else 0
 
 
-_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate,
+_COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate, "report": _cmd_report,
              "transfer": _cmd_transfer,
              "suites": _cmd_suites, "compare": _cmd_compare}
 
