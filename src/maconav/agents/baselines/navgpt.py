@@ -1,0 +1,230 @@
+"""NavGPT-style single agent (Zhou et al., 2023): one model call per step, no map.
+
+Each step the model reads the instruction, the current observation in words (what each
+of the four views shows: landmarks with distance and bearing, whether the way is open,
+what is directly in front) and the history of earlier steps (observation summary,
+thought, action and its outcome; the last ``history`` of them). It answers a thought
+and one action. There is no map and no planner: progress lives in the thoughts.
+
+The rule counterpart is one monolithic reactive policy. It keeps the instruction's
+targets in order; a target in view is approached (turn towards it, step forward); once
+it is in the cell in front the next target becomes current, and after the last one it
+stops. With no target in view it explores by a rule over the history: the open direction
+whose neighbouring cell it has stood on least often (straight on first on ties), never
+undoing its last turn at once.
+
+>>> from maconav.types import Pose
+>>> offset(Pose(x=0, y=0, theta=math.pi / 2), 1.0, 2.0, 1.0)  # 1 ahead, 2 to the right
+(1, -2)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from maconav.agents.baselines.base import EpisodeLog, Navigator
+from maconav.agents.baselines.common import (
+    Baseline,
+    Move,
+    ThoughtAnswer,
+    front_text,
+    landmark_phrase,
+    matching,
+)
+from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
+from maconav.llm.accounting import CallLedger
+from maconav.llm.backend import LLMBackend
+from maconav.llm.types import Decoding, Message
+from maconav.map import snap
+from maconav.types import (
+    Action,
+    ActionOutcome,
+    Direction,
+    Landmark,
+    Pose,
+    SceneDescription,
+    StepRecord,
+)
+
+#: The order views are described in, and ties broken in when exploring.
+_VIEWS = (Direction.FRONT, Direction.LEFT, Direction.RIGHT, Direction.BACK)
+_TURN = {Direction.LEFT: Action.TURN_LEFT, Direction.RIGHT: Action.TURN_RIGHT}
+_UNDO = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}
+_PER_VIEW = 6
+_IN_SUMMARY = 4
+
+
+class StepAnswer(ThoughtAnswer):
+    action: Literal["MoveForward", "TurnLeft", "TurnRight", "Stop"]
+
+
+@dataclass
+class Entry:
+    """One step of the history, as the prompt shows it."""
+
+    t: int
+    where: str
+    seen: str
+    thought: str
+    action: Action
+    outcome: str = ""
+
+    def line(self) -> str:
+        return (f"t={self.t} at {self.where}: saw {self.seen}; thought: {self.thought}; "
+                f"action: {self.action.value} → {self.outcome}")
+
+
+def offset(pose: Pose, step: float, x: float, y: float) -> tuple[int, int]:
+    """(ahead, to the left) of the point (x, y) from ``pose``, in whole steps."""
+    dx, dy = (x - pose.x) / step, (y - pose.y) / step
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return round(dx * c + dy * s) + 0, round(-dx * s + dy * c) + 0
+
+
+def sector(bearing: float) -> Direction:
+    """The view a bearing (radians, counter-clockwise from the heading) falls in."""
+    degrees = math.degrees(bearing)
+    if abs(degrees) <= 45:
+        return Direction.FRONT
+    if 45 < degrees <= 135:
+        return Direction.LEFT
+    if -135 <= degrees < -45:
+        return Direction.RIGHT
+    return Direction.BACK
+
+
+def _seen(lm: Landmark) -> str:
+    return f"{landmark_phrase(lm)} {lm.distance:.1f} m at {math.degrees(lm.bearing):+.0f}°"
+
+
+def observation_text(description: SceneDescription, step: float) -> str:
+    """The four views in words, and what is directly in front."""
+    by_view: dict[Direction, list[str]] = {d: [] for d in _VIEWS}
+    for lm in sorted(description.landmarks, key=lambda lm: (lm.distance, lm.x, lm.y)):
+        by_view[sector(lm.bearing)].append(_seen(lm))
+    lines = [f"{d.value}: {'open' if description.traversable.get(d) else 'blocked'}; "
+             f"sees {', '.join(by_view[d][:_PER_VIEW]) or 'no landmarks'}" for d in _VIEWS]
+    return bullets([*lines, f"directly in front: {front_text(description, step)}"])
+
+
+def observation_summary(description: SceneDescription) -> str:
+    """A short form of the observation for the history."""
+    ways = ", ".join(d.value for d in _VIEWS if description.traversable.get(d)) or "none"
+    near = sorted(description.landmarks, key=lambda lm: (lm.distance, lm.x, lm.y))
+    seen = ", ".join(f"{landmark_phrase(lm)} ({sector(lm.bearing).value} {lm.distance:.1f} m)"
+                     for lm in near[:_IN_SUMMARY]) or "no landmarks"
+    return f"{seen}; open: {ways}"
+
+
+class NavGPT(Baseline):
+    """The NavGPT-style agent; its rule counterpart without a backend."""
+
+    role = "navgpt"
+
+    def __init__(self, step: float, backend: LLMBackend | None = None,
+                 ledger: CallLedger | None = None, max_reasks: int = 2,
+                 decoding: Decoding | None = None, history: int = 12) -> None:
+        super().__init__(step, backend, ledger, max_reasks, decoding)
+        self.history = history
+        self.entries: list[Entry] = []
+
+    def reset(self, pose: Pose) -> None:
+        self.entries = []
+
+    def decide(self, description: SceneDescription, log: EpisodeLog) -> Move:
+        t = len(log.steps)
+        rules = self.rules(description, log.steps)
+        answer, agent = self.brain.ask(lambda: self.messages(description, t), StepAnswer, rules)
+        action = Action(answer.action)
+        pose = description.pose
+        self.entries.append(Entry(t, f"{point(pose.x, pose.y)} facing {heading(pose)}",
+                                  observation_summary(description), answer.thought, action))
+        if action is Action.STOP:
+            return self.stop(answer.thought, agent)
+        return Move(action, answer.thought, agent)
+
+    def after(self, move: Move, outcome: ActionOutcome) -> None:
+        self.entries[-1].outcome = outcome.status.value
+
+    def messages(self, description: SceneDescription, t: int) -> list[Message]:
+        """The step's prompt (public so that tests and tools can read it)."""
+        pose = description.pose
+        return load_prompt("baseline_navgpt").render(
+            instruction=self.targets.instruction, t=t,
+            history=bullets((e.line() for e in self.entries[-self.history:]),
+                            empty="none: this is the first step"),
+            position=point(pose.x, pose.y), heading=heading(pose),
+            observation=observation_text(description, self.step))
+
+    # -- the rule counterpart ------------------------------------------------------------
+
+    def rules(self, description: SceneDescription, steps: Sequence[StepRecord]) -> StepAnswer:
+        spec = self.targets.current
+        if spec is None:
+            return StepAnswer(thought="every target of the instruction is reached",
+                              action=Action.STOP.value)
+        last = steps[-1].action if steps else None
+        seen = matching(spec, description.landmarks)
+        if seen:
+            target = min(seen, key=lambda lm: (lm.distance, lm.x, lm.y))
+            action = self._approach(description, target, last)
+            if action is not None:
+                return StepAnswer(thought=f"the {spec.phrase()} is in view, "
+                                          f"{target.distance:.1f} m away: heading for it",
+                                  action=action.value)
+        return StepAnswer(thought=f"no way to the {spec.phrase()} in view: the least visited "
+                                  f"open direction",
+                          action=self._explore(description, steps, last).value)
+
+    def _approach(self, description: SceneDescription, target: Landmark,
+                  last: Action | None) -> Action | None:
+        """A step that brings the target closer, or a turn that faces it; None if the
+        way towards it is blocked."""
+        ahead, left = offset(description.pose, self.step, target.x, target.y)
+        open_ = description.traversable
+        if ahead > 0 and (ahead, left) != (1, 0) and open_.get(Direction.FRONT):
+            return Action.MOVE_FORWARD
+        for side, sign in ((Direction.LEFT, 1), (Direction.RIGHT, -1)):
+            beside = ahead == 0 and left == sign
+            if left * sign > 0 and (beside or open_.get(side)) and _UNDO[_TURN[side]] != last:
+                return _TURN[side]
+        if ahead < 0 and left == 0:
+            return self._turn_round(last)
+        return None
+
+    def _explore(self, description: SceneDescription, steps: Sequence[StepRecord],
+                 last: Action | None) -> Action:
+        pose = description.pose
+        visits = Counter(snap(s.pose.x, s.pose.y, self.step) for s in steps)
+        options = []
+        for order, d in enumerate(_VIEWS):
+            if description.traversable.get(d):
+                yaw = pose.theta + d.yaw_offset
+                cell = snap(pose.x + self.step * math.cos(yaw),
+                            pose.y + self.step * math.sin(yaw), self.step)
+                options.append((visits[cell], order, d))
+        if not options:
+            return self._turn_round(last)
+        _, _, chosen = min(options)
+        if chosen is Direction.FRONT:
+            return Action.MOVE_FORWARD
+        action = _TURN.get(chosen) or self._turn_round(last)
+        if _UNDO.get(action) == last:
+            return Action.MOVE_FORWARD if description.traversable.get(Direction.FRONT) \
+                else self._turn_round(last)
+        return action
+
+    @staticmethod
+    def _turn_round(last: Action | None) -> Action:
+        """Keep turning the way the last turn went (left if it was no turn)."""
+        return Action.TURN_RIGHT if last is Action.TURN_RIGHT else Action.TURN_LEFT
+
+
+def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
+          max_reasks: int = 2, decoding: Decoding | None = None) -> Navigator:
+    """The NavGPT baseline on ``backend``; without one, its rule counterpart."""
+    return NavGPT(step, backend, ledger, max_reasks, decoding)
