@@ -115,6 +115,7 @@ class EpisodeState:
     assessed: set[tuple[tuple[int, int], str]] = field(default_factory=set)
     actions: int = 0
     trace: list[TraceEvent] = field(default_factory=list)
+    steps: list[StepRecord] = field(default_factory=list)
     reason: str = ""
     view_turns: int = 0
     wall_env_s: float = 0.0
@@ -195,7 +196,7 @@ class Master:
         calls = self.ledger.records[first_call:] if self.ledger is not None else []
         usage = self.ledger.totals(calls) if self.ledger is not None else Usage()
         return EpisodeRecord(
-            instruction=instruction, plan=state.plan, steps=list(self.memory.history),
+            instruction=instruction, plan=state.plan, steps=state.steps,
             trace=state.trace,
             final_phase=phase.value, reason=state.reason, subtasks_done=state.done,
             view_turns=state.view_turns, wall_env_s=state.wall_env_s,
@@ -389,4 +390,5 @@ class Master:
             map=self.executor.map.stats(), reflections=state.reflections,
         )
         state.actions += 1
+        state.steps.append(step)  # the record keeps every step, whatever memory keeps
         self.memory.record(step)

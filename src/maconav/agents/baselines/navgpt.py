@@ -171,7 +171,7 @@ class NavGPT(Baseline):
         seen = matching(spec, description.landmarks)
         if seen:
             target = min(seen, key=lambda lm: (lm.distance, lm.x, lm.y))
-            action = self._approach(description, target, last)
+            action = self._approach(description, target, last, enter=False)
             if action is not None:
                 return StepAnswer(thought=f"the {spec.phrase()} is in view, "
                                           f"{target.distance:.1f} m away: heading for it",
@@ -181,12 +181,12 @@ class NavGPT(Baseline):
                           action=self._explore(description, steps, last).value)
 
     def _approach(self, description: SceneDescription, target: Landmark,
-                  last: Action | None) -> Action | None:
-        """A step that brings the target closer, or a turn that faces it; None if the
-        way towards it is blocked."""
+                  last: Action | None, enter: bool) -> Action | None:
+        """A step that brings the target closer, or a turn that faces it (or, to
+        ``enter`` it, a step into it); None if the way towards it is blocked."""
         ahead, left = offset(description.pose, self.step, target.x, target.y)
         open_ = description.traversable
-        if ahead > 0 and (ahead, left) != (1, 0) and open_.get(Direction.FRONT):
+        if ahead > 0 and (enter or (ahead, left) != (1, 0)) and open_.get(Direction.FRONT):
             return Action.MOVE_FORWARD
         for side, sign in ((Direction.LEFT, 1), (Direction.RIGHT, -1)):
             beside = ahead == 0 and left == sign
@@ -200,6 +200,13 @@ class NavGPT(Baseline):
                  last: Action | None) -> Action:
         pose = description.pose
         visits = Counter(snap(s.pose.x, s.pose.y, self.step) for s in steps)
+        doors = [lm for lm in description.landmarks if lm.label == "door"
+                 and snap(lm.x, lm.y, self.step) not in visits
+                 and snap(lm.x, lm.y, self.step) != snap(pose.x, pose.y, self.step)]
+        for door in sorted(doors, key=lambda lm: (lm.distance, lm.x, lm.y))[:1]:
+            action = self._approach(description, door, last, enter=True)
+            if action is not None:
+                return action
         options = []
         for order, d in enumerate(_VIEWS):
             if description.traversable.get(d):
