@@ -205,6 +205,7 @@ class Baseline(ABC):
     def decide(self, description: SceneDescription, log: EpisodeLog) -> Move:
         """The next action (``self.targets`` is up to date with ``description``)."""
 
+    @abstractmethod
     def after(self, move: Move, outcome: ActionOutcome) -> None:
         """Learn from an action's outcome."""
 

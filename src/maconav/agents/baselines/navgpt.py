@@ -28,12 +28,14 @@ from typing import Literal
 
 from maconav.agents.baselines.base import EpisodeLog, Navigator
 from maconav.agents.baselines.common import (
+    HEADINGS,
     Baseline,
     Move,
     ThoughtAnswer,
     front_text,
     landmark_phrase,
     matching,
+    turn_towards,
 )
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
 from maconav.llm.accounting import CallLedger
@@ -167,56 +169,48 @@ class NavGPT(Baseline):
         if spec is None:
             return StepAnswer(thought="every target of the instruction is reached",
                               action=Action.STOP.value)
+        visits = Counter(snap(s.pose.x, s.pose.y, self.step) for s in steps)
         last = steps[-1].action if steps else None
         seen = matching(spec, description.landmarks)
         if seen:
             target = min(seen, key=lambda lm: (lm.distance, lm.x, lm.y))
-            action = self._approach(description, target, last, enter=False)
-            if action is not None:
-                return StepAnswer(thought=f"the {spec.phrase()} is in view, "
-                                          f"{target.distance:.1f} m away: heading for it",
-                                  action=action.value)
-        return StepAnswer(thought=f"no way to the {spec.phrase()} in view: the least visited "
-                                  f"open direction",
-                          action=self._explore(description, steps, last).value)
+            return StepAnswer(thought=f"the {spec.phrase()} is in view, "
+                                      f"{target.distance:.1f} m away: heading for it",
+                              action=self._towards(description, visits, last, target).value)
+        here = snap(description.pose.x, description.pose.y, self.step)
+        doors = sorted((visits[cell], lm.distance, lm.x, lm.y, lm)
+                       for lm in description.landmarks if lm.label == "door"
+                       and (cell := snap(lm.x, lm.y, self.step)) != here)
+        if doors:
+            passed, *_, door = doors[0]
+            return StepAnswer(thought=f"no {spec.phrase()} in view: through the "
+                                      f"{landmark_phrase(door)}, passed {passed} times",
+                              action=self._towards(description, visits, last, door).value)
+        return StepAnswer(thought=f"no {spec.phrase()} in view: the least visited open way",
+                          action=self._towards(description, visits, last, None).value)
 
-    def _approach(self, description: SceneDescription, target: Landmark,
-                  last: Action | None, enter: bool) -> Action | None:
-        """A step that brings the target closer, or a turn that faces it (or, to
-        ``enter`` it, a step into it); None if the way towards it is blocked."""
-        ahead, left = offset(description.pose, self.step, target.x, target.y)
-        open_ = description.traversable
-        if ahead > 0 and (enter or (ahead, left) != (1, 0)) and open_.get(Direction.FRONT):
-            return Action.MOVE_FORWARD
-        for side, sign in ((Direction.LEFT, 1), (Direction.RIGHT, -1)):
-            beside = ahead == 0 and left == sign
-            if left * sign > 0 and (beside or open_.get(side)) and _UNDO[_TURN[side]] != last:
-                return _TURN[side]
-        if ahead < 0 and left == 0:
-            return self._turn_round(last)
-        return None
-
-    def _explore(self, description: SceneDescription, steps: Sequence[StepRecord],
-                 last: Action | None) -> Action:
+    def _towards(self, description: SceneDescription, visits: Counter[tuple[int, int]],
+                 last: Action | None, goal: Landmark | None) -> Action:
+        """Face ``goal`` when it is next to the robot (unless it is a door, which is
+        entered); else step, or turn, to the open neighbouring cell that minimises its
+        distance to the goal (in steps) plus the times the robot stood there. Ties go
+        straight on first; the last turn is never undone at once."""
         pose = description.pose
-        visits = Counter(snap(s.pose.x, s.pose.y, self.step) for s in steps)
-        doors = [lm for lm in description.landmarks if lm.label == "door"
-                 and snap(lm.x, lm.y, self.step) not in visits
-                 and snap(lm.x, lm.y, self.step) != snap(pose.x, pose.y, self.step)]
-        for door in sorted(doors, key=lambda lm: (lm.distance, lm.x, lm.y))[:1]:
-            action = self._approach(description, door, last, enter=True)
-            if action is not None:
-                return action
+        i, j = snap(pose.x, pose.y, self.step)
+        cell = snap(goal.x, goal.y, self.step) if goal is not None else None
+        if cell is not None and goal is not None and goal.label != "door" \
+                and abs(cell[0] - i) + abs(cell[1] - j) == 1:
+            return turn_towards(pose.heading_index(), HEADINGS.index((cell[0] - i,
+                                                                      cell[1] - j)))
         options = []
         for order, d in enumerate(_VIEWS):
             if description.traversable.get(d):
                 yaw = pose.theta + d.yaw_offset
-                cell = snap(pose.x + self.step * math.cos(yaw),
+                near = snap(pose.x + self.step * math.cos(yaw),
                             pose.y + self.step * math.sin(yaw), self.step)
-                options.append((visits[cell], order, d))
-        if not options:
-            return self._turn_round(last)
-        _, _, chosen = min(options)
+                gap = abs(cell[0] - near[0]) + abs(cell[1] - near[1]) if cell else 0
+                options.append((gap + visits[near], order, d))
+        chosen = min(options)[2] if options else Direction.BACK
         if chosen is Direction.FRONT:
             return Action.MOVE_FORWARD
         action = _TURN.get(chosen) or self._turn_round(last)
