@@ -180,3 +180,21 @@ def test_report_command_and_render(tmp_path, capsys) -> None:
     assert (tmp_path / "r" / "report" / "report.md").exists()
     assert main(["report", str(tmp_path / "nothing")]) == 2
     assert "not a run directory" in capsys.readouterr().err
+
+
+def test_warmed_banks_for_the_memory_table(tmp_path) -> None:
+    config = RunConfig(suite="hazard-glass", encoder="hashing", episodes=2)
+    rows = run_ablations(config, ["full", "no-retrieval", "no-memory"], tmp_path, warmup=3)
+    marker = json.loads((tmp_path / "full" / "bank" / "warmup.json").read_text())
+    assert marker == {"episodes": 3, "seed_offset": 2, "experiences": marker["experiences"]}
+    assert marker["experiences"] > 0
+    assert (tmp_path / "no-retrieval" / "bank" / "warmup.json").exists()
+    assert not (tmp_path / "no-memory" / "bank").exists()  # nothing to read it
+    full = rows[0]
+    assert all(r.seed in (0, 1) for r in full.results)  # test seeds, not warm-up seeds
+    manifest = json.loads((tmp_path / "full" / "run.json").read_text())
+    assert manifest["config"]["bank"] == str(tmp_path / "full" / "bank")
+    # rerunning reuses the warmed bank and the finished episodes
+    again = run_ablations(config, ["full"], tmp_path, warmup=3)
+    assert [r.deterministic() for r in again[0].results] == \
+        [r.deterministic() for r in full.results]

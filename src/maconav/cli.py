@@ -123,6 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_non_negative, required=True)
     ev.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
     ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
+    ev.add_argument("--bank", type=Path, help="every episode reads this stored experience "
+                                              "bank, frozen (e.g. one a transfer --bank "
+                                              "warm-up wrote)")
     parallel = _Parser(add_help=False)
     parallel.add_argument("--workers", type=_at_least_one, default=1,
                           help="episodes run in this many processes (default 1: in process)")
@@ -141,6 +144,10 @@ def _parser() -> argparse.ArgumentParser:
     ab.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
     ab.add_argument("--rows", help="ablation or table names, comma-separated (default: the "
                                    "framework table); tables: " + ", ".join(TABLES))
+    ab.add_argument("--warmup", type=_non_negative, default=0, metavar="N",
+                    help="each row with memory first fills its own experience bank on N "
+                         "warm-up episodes (seeds after the test episodes'), which its test "
+                         "episodes read frozen (default 0: empty banks)")
     ab.add_argument("--json", action="store_true",
                     help="last stdout line: {row: eval --json metrics, or null}")
 
@@ -277,7 +284,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     config = _config(args, suite=args.suite, episodes=args.episodes,
-                     seed_offset=args.seed_offset)
+                     seed_offset=args.seed_offset, bank=args.bank)
     out = args.out or default_run_dir(config)
     bars: list[Any] = []  # made at the first episode, so setup errors print alone
 
@@ -326,7 +333,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     out = args.out or default_run_dir(config).with_name(
         default_run_dir(config).name.rsplit("-", 1)[0] + "-ablate")
     failures: list[Any] = []
-    with tqdm(total=len(rows) * config.episodes, file=sys.stderr, desc="ablate",
+    with tqdm(total=len(rows) * (config.episodes + args.warmup), file=sys.stderr, desc="ablate",
               unit="ep", delay=0.5) as bar:
         def progress(row: str, result: Any) -> None:
             bar.update(1)
@@ -334,10 +341,11 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
         table_rows = run_ablations(config, rows, out, workers=args.workers,
                                    backend=args.backend, address=args.ray_address,
-                                   progress=progress,
+                                   progress=progress, warmup=args.warmup,
                                    on_failure=lambda row, f: failures.append(f))
     _print_failures(failures, out)
-    print(f"{config.suite}, {config.episodes} episodes from seed {config.seed_offset}; "
+    warm = f"; banks warmed on {args.warmup} episodes" if args.warmup else ""
+    print(f"{config.suite}, {config.episodes} episodes from seed {config.seed_offset}{warm}; "
           f"95% bootstrap intervals in brackets")
     print(format_table({r.name: r.metrics for r in table_rows},
                        {r.name: r.intervals for r in table_rows}))

@@ -108,6 +108,9 @@ class RunConfig(Model):
     encoder: str = Field(default="default",
                          description="Ψ of shared banks (transfer): default, minilm or hashing")
     tau_risk: float = Field(default=0.8, ge=-1, le=1, description="risk alert threshold")
+    bank: Path | None = Field(
+        default=None, description="a stored experience bank every episode reads, frozen "
+                                  "(none: each episode starts with an empty bank)")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)

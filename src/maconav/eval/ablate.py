@@ -5,6 +5,8 @@ Every row is a run of the same episodes (same suite, count and seeds) with one
 ``<out>/<row>/`` (so each row resumes on its own). Each metric gets a 95% bootstrap
 interval across episodes, and each row says which metrics moved beyond the intervals
 of the ``full`` row. Models rows without LLM backends are reported as not applicable.
+With ``warmup`` each row with memory first fills its own experience bank on warm-up
+episodes, and its test episodes read it frozen (the memory table).
 
 >>> rows = expand_rows("planner,full")
 >>> rows
@@ -13,6 +15,8 @@ of the ``full`` row. Models rows without LLM backends are reported as not applic
 
 from __future__ import annotations
 
+import json
+import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,12 +26,14 @@ from maconav.eval.ablations import (
     ABLATIONS,
     TABLES,
     AblationNotApplicable,
+    encoder,
     get_ablation,
     table,
 )
 from maconav.eval.metrics import SuiteMetrics
-from maconav.eval.runner import EpisodeFailure, EpisodeResult, run_suite
+from maconav.eval.runner import EpisodeFailure, EpisodeResult, run_episode, run_suite
 from maconav.eval.stats import METRICS, Interval, bootstrap_intervals, separated
+from maconav.experience import ExperienceBank
 
 
 @dataclass
@@ -57,17 +63,57 @@ def expand_rows(text: str | None) -> list[str]:
     return out
 
 
+def warm_bank(config: RunConfig, episodes: int, path: Path,
+              progress: Callable[[EpisodeResult], None] | None = None) -> Path:
+    """Fill the experience bank at ``path`` with ``episodes`` warm-up episodes of
+    ``config``'s row, one after another (each post-mortem stores what it learned), on the
+    seeds after the test episodes'. A bank already warmed (``warmup.json``) is reused."""
+    done = path / "warmup.json"
+    if done.exists():
+        return path
+    if path.exists():
+        shutil.rmtree(path)  # a warm-up cut short: start it again
+    warm = config.model_copy(update={"seed_offset": config.seed_offset + config.episodes,
+                                     "bank": None})
+    bank = ExperienceBank.open(path, encoder(config.encoder))
+    try:
+        for index in range(episodes):
+            result = run_episode(warm, index, bank=bank, writable=True)
+            if progress is not None:
+                progress(result)
+        size = len(bank)
+    finally:
+        bank.close()
+    done.write_text(json.dumps({"episodes": episodes, "seed_offset": warm.seed_offset,
+                                "experiences": size}), encoding="utf-8")
+    return path
+
+
 def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = None,
                   workers: int = 1, backend: str = "local", address: str | None = None,
                   progress: Callable[[str, EpisodeResult], None] | None = None,
                   on_failure: Callable[[str, EpisodeFailure], None] | None = None,
-                  ) -> list[AblationRow]:
-    """Run every row on ``config``'s suite, episodes and seeds."""
+                  warmup: int = 0) -> list[AblationRow]:
+    """Run every row on ``config``'s suite, episodes and seeds.
+
+    ``warmup`` > 0 (needs ``out``): each row with memory first fills its own bank with
+    that many warm-up episodes (its own reflection and refinement), and its test episodes
+    all read that bank, frozen: the paper's memory table. Without it every episode
+    starts with an empty bank.
+    """
+    if warmup and out is None:
+        raise ValueError("a warm-up bank is kept in the run directory: give out")
     table_rows = []
     for name in rows:
         ablation = ABLATIONS[name]
         row = AblationRow(name, ablation.description)
         row_config = config.model_copy(update={"ablation": name})
+        if warmup and ablation.navigator is None and ablation.switches.memory and \
+                not ablation.requires_llm:
+            assert out is not None
+            bank = warm_bank(row_config, warmup, out / name / "bank",
+                             (lambda r, name=name: progress(name, r)) if progress else None)
+            row_config = row_config.model_copy(update={"bank": bank})
         try:
             ablation.llm_config(config.llm)
         except AblationNotApplicable as exc:

@@ -22,13 +22,14 @@ from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass
 from datetime import datetime, timezone
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
 from pydantic import Field
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablations import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
@@ -111,6 +112,12 @@ class RunManifest(Model):
     platform: str = Field(default_factory=platform.platform)
 
 
+@cache
+def frozen_bank(path: Path, encoder_name: str) -> ExperienceBank:
+    """The stored bank at ``path``, opened read-only once per process (``config.bank``)."""
+    return ExperienceBank.open(path, encoder(encoder_name), create=False, read_only=True)
+
+
 class OracleViolation(AssertionError):
     """An agent succeeded in fewer actions than the oracle's minimum: the oracle is wrong."""
 
@@ -141,6 +148,8 @@ def run_episode(
                                    on_record)
     suite = get_suite(config.suite)
     seed = config.seed_offset + index
+    if bank is None and config.bank is not None:
+        bank, writable = frozen_bank(config.bank, config.encoder), False
     navigator = get_ablation(config.ablation).navigator_for(
         config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
     started = time.perf_counter()

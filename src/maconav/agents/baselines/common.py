@@ -57,7 +57,8 @@ HEADINGS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 #: How many frontier regions a prompt offers (the nearest ones).
 FRONTIER_OPTIONS = 6
 
-Thought = Annotated[str, Field(max_length=400, description="your reasoning, briefly")]
+Thought = Annotated[str, Field(max_length=400,
+                                description="your reasoning, in at most 400 characters")]
 
 
 class ThoughtAnswer(Answer):
@@ -389,14 +390,12 @@ class MapMemory:
                 for hops, v in sorted(nearest)[:FRONTIER_OPTIONS]]
         return out
 
-    def pick(self, candidates: Sequence[Candidate], spec: LandmarkSpec) -> Candidate | None:
-        """The rule: the nearest landmark that fits ``spec``, else the nearest frontier."""
-        for c in candidates:
-            if c.sighting is not None and spec.accepts(
-                    c.sighting.label, c.sighting.color, *self.map.position(c.vertex),
-                    c.sighting.state):
-                return c
-        return next((c for c in candidates if c.kind == "frontier"), None)
+    def ranked(self, candidates: Sequence[Candidate], spec: LandmarkSpec) -> list[Candidate]:
+        """The rule's preferences: the landmarks that fit ``spec``, then the frontiers,
+        nearest first."""
+        fits = [c for c in candidates if c.sighting is not None and spec.accepts(
+            c.sighting.label, c.sighting.color, *self.map.position(c.vertex), c.sighting.state)]
+        return fits + [c for c in candidates if c.kind == "frontier"]
 
 
 @dataclass

@@ -69,7 +69,7 @@ class MapGPT(MapBaseline):
         candidates = self.memory.candidates(pose)
         answer, agent = self.brain.ask(
             lambda: self.messages(description, candidates), MapAnswer,
-            self.rules(candidates), check=lambda a: self.check(a, pose))
+            self.rules(candidates, pose), check=lambda a: self.check(a, pose))
         self.decided(log, answer, agent)
         self.last = answer
         if answer.next_node is None:
@@ -79,22 +79,20 @@ class MapGPT(MapBaseline):
         return Leg(f"to v{answer.next_node}: {answer.plan}", goal, agent, self.replan_every)
 
     def goal(self, node: int, pose: Pose) -> Goal | str:
-        """Where going to ``node`` leads, or why it cannot be gone to."""
+        """Where going to ``node`` leads (onto an open cell; up to an object, facing it),
+        or why it cannot be gone to."""
         m = self.map
         if not 0 <= node < len(m.cells()):
             return f"there is no node v{node} on the map"
-        distances = self.memory.distances(pose)
-        if m.landmarks_at(node):
-            goal = self.memory.approach(node, distances)
-            if goal is None:
-                return f"no known way up to v{node} yet"
-        elif m.status(node) in (CellStatus.FREE, CellStatus.PASSABLE):
-            goal = Goal(node)
+        if m.status(node) in (CellStatus.FREE, CellStatus.PASSABLE):
+            goal: Goal | None = Goal(node)
+        elif m.landmarks_at(node):
+            goal = self.memory.approach(node, self.memory.distances(pose))
         else:
             return f"v{node} is {m.status(node).value}: no place to go"
-        if goal.arrived(m, pose):
+        if goal is not None and goal.arrived(m, pose):
             return f"the robot is at v{node} already"
-        if goal.next_action(m, pose) is None:
+        if goal is None or goal.next_action(m, pose) is None:
             return f"no known way to v{node} yet"
         return goal
 
@@ -108,19 +106,20 @@ class MapGPT(MapBaseline):
         goal = self.goal(answer.next_node, pose)
         return goal if isinstance(goal, str) else None
 
-    def rules(self, candidates: list[Candidate]) -> MapAnswer:
+    def rules(self, candidates: list[Candidate], pose: Pose) -> MapAnswer:
         done = self.targets.done
         spec = self.targets.current
         if spec is None:
             return MapAnswer(thought="every part of the instruction is done", plan="stop",
                              progress=done, next_node=None)
-        chosen = self.memory.pick(candidates, spec)
+        chosen = next((c for c in self.memory.ranked(candidates, spec)
+                       if isinstance(self.goal(c.vertex, pose), Goal)), None)
         if chosen is None:
             return MapAnswer(thought=f"nothing left to explore and no {spec.phrase()} found",
                              plan="give up", progress=done, next_node=None)
         if chosen.kind == "landmark":
             return MapAnswer(thought=f"the {spec.phrase()} is on the map at v{chosen.vertex}",
-                             plan=f"go up to v{chosen.vertex}, then on to the next part",
+                             plan=f"go to v{chosen.vertex}, then on to the next part",
                              progress=done, next_node=chosen.vertex)
         return MapAnswer(thought=f"no {spec.phrase()} on the map yet",
                          plan=f"explore from the nearest frontier, v{chosen.vertex}",
@@ -139,7 +138,7 @@ class MapGPT(MapBaseline):
             position=point(pose.x, pose.y), heading=heading(pose),
             front=front_text(description, self.step), why=self.why(),
             replan=self.replan_every, trajectory=self._trajectory(),
-            nodes=bullets(self._nodes(candidates), empty="none known"),
+            nodes=bullets(self._nodes(candidates, pose), empty="none known"),
             scene=description.to_text())
 
     def _progress(self) -> str:
@@ -156,19 +155,26 @@ class MapGPT(MapBaseline):
                 visited.append(v)
         return " ".join(f"v{v}" for v in visited[-_TRAJECTORY:])
 
-    def _nodes(self, candidates: list[Candidate]) -> list[str]:
+    def _nodes(self, candidates: list[Candidate], pose: Pose) -> list[str]:
+        """One line per node offered: object nodes, frontiers, and open cells holding a
+        landmark (doors), each with the steps it takes."""
         m = self.map
+        distances = self.memory.distances(pose)
+        frontiers = {c.vertex for c in candidates if c.kind == "frontier"}
         lines = {}
         for c in candidates:
-            if c.vertex in lines:
+            goal = self.goal(c.vertex, pose)
+            if c.vertex in lines or isinstance(goal, str):
                 continue
-            where = point(*m.position(c.vertex))
-            if c.kind == "landmark":
-                what = ", ".join(landmark_phrase(s) for s in m.landmarks_at(c.vertex))
-                lines[c.vertex] = f"v{c.vertex} {where}: object node, {what}; {c.hops} steps " \
-                                  f"to go up to it"
+            what = ", ".join(landmark_phrase(s) for s in m.landmarks_at(c.vertex))
+            hops = distances[goal.vertex]
+            if goal.face is not None:
+                kind = f"object node, {what}: {hops} steps to go up to it, facing it"
             else:
-                lines[c.vertex] = f"v{c.vertex} {where}: frontier, {c.hops} steps away"
+                kind = ", ".join(w for w in (what, "frontier" if c.vertex in frontiers
+                                             else "") if w)
+                kind += f": {hops} steps to step onto it"
+            lines[c.vertex] = f"v{c.vertex} {point(*m.position(c.vertex))}: {kind}"
         return list(lines.values())
 
 
