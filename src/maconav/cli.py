@@ -303,7 +303,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     finally:
         for bar in bars:
             bar.close()
-    _print_failures(failures, out)
+    _print_failures(failures, out / "errors.jsonl")
     print(format_table({f"{config.suite} ({config.ablation})": metrics}))
     _print_usage(sum(r.metrics.llm_calls for r in results),
                  sum(r.metrics.NL for r in results),
@@ -314,14 +314,13 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_failures(failures: Sequence[Any], out: Path) -> None:
+def _print_failures(failures: Sequence[Any], errors: Path) -> None:
     for failure in failures[:5]:
         print(f"episode {failure.index} (seed {failure.seed}) raised {failure.error}",
               file=sys.stderr)
     if failures:
         print(f"{len(failures)} episodes raised and are left out of the metrics; see "
-              f"{out / 'errors.jsonl'} (a rerun into the same --out tries them again)",
-              file=sys.stderr)
+              f"{errors} (a rerun into the same --out tries them again)", file=sys.stderr)
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
