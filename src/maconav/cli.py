@@ -342,7 +342,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
                                    backend=args.backend, address=args.ray_address,
                                    progress=progress, warmup=args.warmup,
                                    on_failure=lambda row, f: failures.append(f))
-    _print_failures(failures, out)
+    _print_failures(failures, out / "<row>" / "errors.jsonl")
     warm = f"; banks warmed on {args.warmup} episodes" if args.warmup else ""
     print(f"{config.suite}, {config.episodes} episodes from seed {config.seed_offset}{warm}; "
           f"95% bootstrap intervals in brackets")

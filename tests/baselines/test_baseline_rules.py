@@ -46,7 +46,7 @@ def test_a_successful_episode_ends_with_stop_and_done(name: str) -> None:
     assert report.success and record.final_phase == "DONE"
     assert record.steps[-1].action.value == "Stop"
     assert (record.trace[-1].next_phase, record.trace[-1].agent) == ("DONE", name)
-    assert {s.agent for s in record.steps} == set()  # steps carry no agent; the trace does
+    assert {e.agent for e in record.trace if e.next_phase == "ACTION"} == {f"{name}-rules"}
     assert record.usage.calls == 0 and record.calls == []
     assert [s.landmark.phrase() for s in record.plan.subtasks] == \
         ["purple box", "blue box", "red ball"]
