@@ -31,7 +31,7 @@ from collections.abc import Iterator
 from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-from maconav.types import Direction, MapStats, Model, Pose
+from maconav.types import Action, Direction, MapStats, Model, Pose
 
 if TYPE_CHECKING:
     import networkx
@@ -78,6 +78,23 @@ def _clean(value: float) -> float:
 
 def _edge(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
+
+
+#: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y), the order
+#: of ``Pose.heading_index`` (counter-clockwise).
+HEADINGS: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+
+def turn_towards(heading: int, wanted: int) -> Action:
+    """The action that brings heading index ``heading`` to ``wanted`` (left when it is
+    behind); MoveForward when it is there already.
+
+    >>> [turn_towards(0, wanted).value for wanted in (1, 3, 0)]
+    ['TurnLeft', 'TurnRight', 'MoveForward']
+    """
+    if wanted == heading:
+        return Action.MOVE_FORWARD
+    return Action.TURN_RIGHT if wanted == (heading - 1) % 4 else Action.TURN_LEFT
 
 
 def snap(x: float, y: float, step: float) -> tuple[int, int]:

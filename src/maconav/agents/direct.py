@@ -34,7 +34,7 @@ from maconav.agents.execution import MapExecutor
 from maconav.agents.observation import SemanticObserver
 from maconav.agents.planning import RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
-from maconav.map import CellStatus, GeoTopoMap
+from maconav.map import HEADINGS, CellStatus, GeoTopoMap, turn_towards
 from maconav.types import (
     Action,
     ActionProposal,
@@ -49,15 +49,7 @@ from maconav.types import (
     Views,
 )
 
-_HEADINGS = [(1, 0), (0, 1), (-1, 0), (0, -1)]  # heading index → lattice step (CCW)
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
-
-
-def _turn_towards(heading: int, wanted: int) -> Action:
-    """The action that brings heading index ``heading`` to ``wanted`` (left if behind)."""
-    if wanted == heading:
-        return Action.MOVE_FORWARD
-    return Action.TURN_RIGHT if wanted == (heading - 1) % 4 else Action.TURN_LEFT
 
 
 def _proposal(action: Action, reason: str) -> ActionProposal:
@@ -162,7 +154,7 @@ class GreedyExecutor(MapExecutor):
         gx, gy = min(cells, key=lambda c: (math.hypot(c[0] - hx, c[1] - hy), c))
         i, j = self.map.lattice(here)
         steps = []
-        for h, (di, dj) in enumerate(_HEADINGS):
+        for h, (di, dj) in enumerate(HEADINGS):
             v = self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
             if v is None or self.map.status(v) not in _OPEN or self.map.is_blocked(here, v):
                 continue
@@ -171,7 +163,7 @@ class GreedyExecutor(MapExecutor):
         if not steps:
             return _proposal(Action.TURN_LEFT, "walled in; turning")
         _, _, wanted = min(steps)
-        action = _turn_towards(heading, wanted)
+        action = turn_towards(heading, wanted)
         if action is forbidden:
             action = Action.TURN_LEFT if forbidden is not Action.TURN_LEFT else Action.TURN_RIGHT
         return _proposal(action, f"the step closest to ({gx:g}, {gy:g}) as the crow flies")

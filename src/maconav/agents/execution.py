@@ -21,7 +21,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 from maconav.agents.relations import Surroundings, relation_holds
-from maconav.map import CellStatus, GeoTopoMap
+from maconav.map import HEADINGS, CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
     ActionOutcome,
@@ -34,7 +34,6 @@ from maconav.types import (
 )
 
 #: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y).
-_HEADING_VEC = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
 State = tuple[int, int]  # (vertex, heading index)
 _MAX_EVIDENCE = 3
@@ -146,7 +145,7 @@ class MapExecutor:
             if ahead is not None:
                 # whatever stopped the robot fills the cell: no side of it can be entered
                 i, j = self.map.lattice(ahead)
-                for di, dj in _HEADING_VEC:
+                for di, dj in HEADINGS:
                     self.map.block(ahead, self.map.vertex_at((i + di) * self.step,
                                                              (j + dj) * self.step))
                 return f"cell v{ahead} marked impassable from every side"
@@ -201,7 +200,7 @@ class MapExecutor:
         into it costs the expected probe (:func:`probe_cost`)."""
         v = self.map.vertex_at(x, y)
         i, j = self.map.lattice(v)
-        for di, dj in _HEADING_VEC:
+        for di, dj in HEADINGS:
             u = self.map.vertex_at((i + di) * self.step, (j + dj) * self.step)
             self._risky[(u, v)] = max(self._risky.get((u, v), 0.0), probability)
 
@@ -304,7 +303,7 @@ class MapExecutor:
         for v in frontiers:
             i, j = self.map.lattice(v)
             best = 0
-            for di, dj in _HEADING_VEC:
+            for di, dj in HEADINGS:
                 cell = (i + di, j + dj)
                 if not self._unknown(cell):
                     continue
@@ -325,7 +324,7 @@ class MapExecutor:
         while queue and size < self.gain_cap:
             i, j = queue.popleft()
             size += 1
-            for di, dj in _HEADING_VEC:
+            for di, dj in HEADINGS:
                 cell = (i + di, j + dj)
                 if cell not in label and self._unknown(cell):
                     label[cell] = name
@@ -339,7 +338,7 @@ class MapExecutor:
 
     def _ahead(self, vertex: int, heading: int) -> int | None:
         i, j = self.map.lattice(vertex)
-        di, dj = _HEADING_VEC[heading]
+        di, dj = HEADINGS[heading]
         return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
 
     def _moves(self, state: State, cost: float = 0.0, certain: bool = True,
@@ -351,7 +350,7 @@ class MapExecutor:
         yield (v, (h + 1) % 4), Action.TURN_LEFT, 1
         yield (v, (h - 1) % 4), Action.TURN_RIGHT, 1
         i, j = self.map.lattice(v)
-        di, dj = _HEADING_VEC[h]
+        di, dj = HEADINGS[h]
         for u in self.map.neighbors(v):
             if self.map.lattice(u) == (i + di, j + dj):
                 p = self._risky.get((v, u))
@@ -415,9 +414,9 @@ class MapExecutor:
             if around is not None and relation_holds(spec, around, (i, j)) is False:
                 continue
             if spec.place is not None:
-                goals.update((sighting.vertex, h) for h in range(len(_HEADING_VEC)))
+                goals.update((sighting.vertex, h) for h in range(len(HEADINGS)))
                 continue
-            for h, (di, dj) in enumerate(_HEADING_VEC):
+            for h, (di, dj) in enumerate(HEADINGS):
                 stand = self.map.find_vertex((i - di) * self.step, (j - dj) * self.step)
                 if stand is not None and self.map.status(stand) in _OPEN:
                     goals.add((stand, h))

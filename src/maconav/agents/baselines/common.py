@@ -10,8 +10,6 @@ backend the same loop runs on its rule brain alone.
 >>> targets = Targets("go to the red ball, then go to the blue key")
 >>> [s.landmark.phrase() for s in targets.subtasks], targets.current.phrase()
 (['red ball', 'blue key'], 'red ball')
->>> [turn_towards(0, wanted).value for wanted in (1, 3, 0)]
-['TurnLeft', 'TurnRight', 'MoveForward']
 """
 
 from __future__ import annotations
@@ -20,6 +18,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Annotated, Literal, TypeVar
 
 from pydantic import BaseModel, Field
@@ -32,7 +31,7 @@ from maconav.agents.planning import front_point, split_instruction
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
-from maconav.map import CellStatus, GeoTopoMap, LandmarkSighting
+from maconav.map import HEADINGS, CellStatus, GeoTopoMap, LandmarkSighting, turn_towards
 from maconav.master import MasterConfig
 from maconav.robots.base import Robot
 from maconav.types import (
@@ -52,8 +51,6 @@ from maconav.types import (
 
 T = TypeVar("T", bound=BaseModel)
 
-#: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y).
-HEADINGS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 #: How many frontier regions a prompt offers (the nearest ones).
 FRONTIER_OPTIONS = 6
 
@@ -139,14 +136,6 @@ class Targets:
             self.index += 1
 
 
-def turn_towards(heading: int, wanted: int) -> Action:
-    """The action that brings heading index ``heading`` to ``wanted`` (left if behind);
-    MoveForward when it is there already."""
-    if wanted == heading:
-        return Action.MOVE_FORWARD
-    return Action.TURN_RIGHT if wanted == (heading - 1) % 4 else Action.TURN_LEFT
-
-
 # --------------------------------------------------------------------------- the loop
 
 
@@ -168,7 +157,7 @@ class Brain:
     def __init__(self, role: str, backend: LLMBackend | None, ledger: CallLedger | None,
                  max_reasks: int, decoding: Decoding | None) -> None:
         self.role = role
-        self.rules = f"{role}-rules"
+        self.rule_agent = f"{role}-rules"
         self.ledger = ledger if ledger is not None else CallLedger()
         self.asker = None if backend is None else Asker(backend, self.ledger, role,
                                                         max_reasks, decoding)
@@ -177,9 +166,9 @@ class Brain:
             check: Check[T] | None = None) -> tuple[T, str]:
         """The model's answer and its role, or ``rules`` and the rule brain's name."""
         if self.asker is None:
-            return rules, self.rules
+            return rules, self.rule_agent
         answer = self.asker.ask(messages(), output, check)
-        return (rules, self.rules) if answer is None else (answer, self.role)
+        return (rules, self.rule_agent) if answer is None else (answer, self.role)
 
 
 class Baseline(ABC):
@@ -245,7 +234,7 @@ class Baseline(ABC):
             description = self.observer.describe(log.observe(robot), None)
             self.targets.update(description, self.step)
             move = self.decide(description, log)
-            outcome = log.timed(lambda a=move.action: robot.execute(a))
+            outcome = log.timed(partial(robot.execute, move.action))
             log.step(description, move.action, move.reason, outcome, agent=move.agent,
                      map_=self.map)
             self.after(move, outcome)
@@ -466,10 +455,3 @@ class MapBaseline(Baseline):
     def decided(self, log: EpisodeLog, answer: BaseModel, agent: str) -> None:
         """Trace a plan decision: the answer as JSON, and who gave it."""
         log.event("PLANNING", "ACTION", agent, answer.model_dump_json())
-
-    def why(self) -> str:
-        """Why a new plan is needed, for a prompt."""
-        if not self.legs:
-            return "the episode starts"
-        last = self.legs[-1]
-        return f"the last plan ({last.text}) ended: {last.outcome}"

@@ -3,8 +3,9 @@ multi-step plan in the answer, one model call per plan.
 
 The agent keeps a :class:`~maconav.map.GeoTopoMap` of what it has seen. The prompt
 shows the map as nodes: the landmarks (object nodes: choosing one takes the robot up to
-it, facing it) and the nearest cell of each nearby frontier region (free cells next to
-unexplored space), each with its position and its distance in steps, plus the nodes
+it, facing it; a door, open ground, is stepped onto, passing the cell that faces it) and
+the nearest cell of each nearby frontier region (free cells next to unexplored space),
+each with its position and its distance in steps, plus the nodes
 visited (the trajectory), the instruction split into numbered parts, and the progress
 and plan of the model's previous answer. The model answers a thought, a plan for the
 rest of the instruction, the parts done so far, and the next node (null = Stop). The
@@ -140,6 +141,13 @@ class MapGPT(MapBaseline):
             replan=self.replan_every, trajectory=self._trajectory(),
             nodes=bullets(self._nodes(candidates, pose), empty="none known"),
             scene=description.to_text())
+
+    def why(self) -> str:
+        """Why a new plan is needed, for a prompt."""
+        if not self.legs:
+            return "the episode starts"
+        last = self.legs[-1]
+        return f"the last plan ({last.text}) ended: {last.outcome}"
 
     def _progress(self) -> str:
         if self.last is None:

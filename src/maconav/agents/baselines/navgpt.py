@@ -6,12 +6,15 @@ what is directly in front) and the history of earlier steps (observation summary
 thought, action and its outcome; the last ``history`` of them). It answers a thought
 and one action. There is no map and no planner: progress lives in the thoughts.
 
-The rule counterpart is one monolithic reactive policy. It keeps the instruction's
-targets in order; a target in view is approached (turn towards it, step forward); once
-it is in the cell in front the next target becomes current, and after the last one it
-stops. With no target in view it explores by a rule over the history: the open direction
-whose neighbouring cell it has stood on least often (straight on first on ties), never
-undoing its last turn at once.
+The rule counterpart is one monolithic reactive policy, on what is in view and the
+history of poses, with no map. It keeps the instruction's targets in order; a target in
+view is approached (turn towards it, step forward) and, once next to it, faced; when it
+is in the cell in front the next target becomes current, and after the last one it
+stops. With no target in view it heads through the door in view it has passed least
+often, or, with no door in view, the least visited way. Every step goes to the open
+neighbouring cell that minimises the distance to where it is heading plus the times the
+robot stood there (so a dead end is left, not revisited for ever); ties go straight on
+first, and a turn is never undone at once.
 
 >>> from maconav.types import Pose
 >>> offset(Pose(x=0, y=0, theta=math.pi / 2), 1.0, 2.0, 1.0)  # 1 ahead, 2 to the right
@@ -28,20 +31,18 @@ from typing import Literal
 
 from maconav.agents.baselines.base import EpisodeLog, Navigator
 from maconav.agents.baselines.common import (
-    HEADINGS,
     Baseline,
     Move,
     ThoughtAnswer,
     front_text,
     landmark_phrase,
     matching,
-    turn_towards,
 )
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
-from maconav.map import snap
+from maconav.map import HEADINGS, snap, turn_towards
 from maconav.types import (
     Action,
     ActionOutcome,
@@ -178,13 +179,14 @@ class NavGPT(Baseline):
                                       f"{target.distance:.1f} m away: heading for it",
                               action=self._towards(description, visits, last, target).value)
         here = snap(description.pose.x, description.pose.y, self.step)
-        doors = sorted((visits[cell], lm.distance, lm.x, lm.y, lm)
-                       for lm in description.landmarks if lm.label == "door"
-                       and (cell := snap(lm.x, lm.y, self.step)) != here)
+        doors = [lm for lm in description.landmarks
+                 if lm.label == "door" and snap(lm.x, lm.y, self.step) != here]
         if doors:
-            passed, *_, door = doors[0]
+            door = min(doors, key=lambda lm: (visits[snap(lm.x, lm.y, self.step)],
+                                              lm.distance, lm.x, lm.y))
+            passed = visits[snap(door.x, door.y, self.step)]
             return StepAnswer(thought=f"no {spec.phrase()} in view: through the "
-                                      f"{landmark_phrase(door)}, passed {passed} times",
+                                      f"{landmark_phrase(door)} (steps in it so far: {passed})",
                               action=self._towards(description, visits, last, door).value)
         return StepAnswer(thought=f"no {spec.phrase()} in view: the least visited open way",
                           action=self._towards(description, visits, last, None).value)
@@ -197,8 +199,8 @@ class NavGPT(Baseline):
         straight on first; the last turn is never undone at once."""
         pose = description.pose
         i, j = snap(pose.x, pose.y, self.step)
-        cell = snap(goal.x, goal.y, self.step) if goal is not None else None
-        if cell is not None and goal is not None and goal.label != "door" \
+        cell = None if goal is None else snap(goal.x, goal.y, self.step)
+        if goal is not None and cell is not None and goal.label != "door" \
                 and abs(cell[0] - i) + abs(cell[1] - j) == 1:
             return turn_towards(pose.heading_index(), HEADINGS.index((cell[0] - i,
                                                                       cell[1] - j)))
