@@ -261,12 +261,13 @@ def _baseline(module: str, llm: bool) -> NavigatorFactory:
 
         build = import_module(f"maconav.agents.baselines.{module}").build
         if not llm:
-            return build(step)  # type: ignore[no-any-return]
+            return build(step, budget=config.master)  # type: ignore[no-any-return]
         assert runtime is not None, "the harness checks requires_llm before building"
         return build(step, backend=runtime.backends["planner"],  # type: ignore[no-any-return]
                      ledger=runtime.ledger, max_reasks=runtime.config.max_reasks,
                      decoding=Decoding(temperature=runtime.config.temperature,
-                                       max_tokens=runtime.config.max_tokens))
+                                       max_tokens=runtime.config.max_tokens),
+                     budget=config.master)
     return factory
 
 

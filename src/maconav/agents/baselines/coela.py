@@ -41,6 +41,7 @@ from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
 from maconav.map import CellStatus
+from maconav.master import MasterConfig
 from maconav.types import Pose, SceneDescription
 
 _PREVIOUS = 5
@@ -65,8 +66,9 @@ class CoELA(MapBaseline):
 
     def __init__(self, step: float, backend: LLMBackend | None = None,
                  ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, max_plan_steps: int = 40) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding)
+                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
+                 max_plan_steps: int = 40) -> None:
+        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
         self.max_plan_steps = max_plan_steps
 
     def options(self, pose: Pose) -> list[Option]:
@@ -134,6 +136,7 @@ class CoELA(MapBaseline):
 
 
 def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None) -> Navigator:
+          max_reasks: int = 2, decoding: Decoding | None = None,
+          budget: MasterConfig | None = None) -> Navigator:
     """The CoELA baseline on ``backend``; without one, its rule counterpart."""
-    return CoELA(step, backend, ledger, max_reasks, decoding)
+    return CoELA(step, backend, ledger, max_reasks, decoding, budget)

@@ -181,8 +181,11 @@ class Baseline(ABC):
 
     def __init__(self, step: float, backend: LLMBackend | None = None,
                  ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None) -> None:
+                 decoding: Decoding | None = None, budget: MasterConfig | None = None
+                 ) -> None:
+        """``budget``: the run's step budget (the Master's base and per-target actions)."""
         self.step = step
+        self.budget = budget or MasterConfig()
         self.observer = SemanticObserver(step=step)
         self.brain = Brain(self.role, backend, ledger, max_reasks, decoding)
         self.targets = Targets("")
@@ -226,8 +229,7 @@ class Baseline(ABC):
         if not self.targets.subtasks:
             return "FAILED", "no navigable clause in the instruction"
         self.reset(robot.pose())
-        config = MasterConfig()
-        budget = config.max_steps_base + config.max_steps_per_subtask * len(
+        budget = self.budget.max_steps_base + self.budget.max_steps_per_subtask * len(
             self.targets.subtasks)
         while len(log.steps) < budget:
             self.brain.ledger.step = len(log.steps)

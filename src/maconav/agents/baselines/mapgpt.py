@@ -39,6 +39,7 @@ from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
 from maconav.map import CellStatus
+from maconav.master import MasterConfig
 from maconav.types import Pose, SceneDescription
 
 _TRAJECTORY = 20
@@ -57,8 +58,9 @@ class MapGPT(MapBaseline):
 
     def __init__(self, step: float, backend: LLMBackend | None = None,
                  ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, replan_every: int = 8) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding)
+                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
+                 replan_every: int = 8) -> None:
+        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
         self.replan_every = replan_every
 
     def reset(self, pose: Pose) -> None:
@@ -187,6 +189,7 @@ class MapGPT(MapBaseline):
 
 
 def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None) -> Navigator:
+          max_reasks: int = 2, decoding: Decoding | None = None,
+          budget: MasterConfig | None = None) -> Navigator:
     """The MapGPT baseline on ``backend``; without one, its rule counterpart."""
-    return MapGPT(step, backend, ledger, max_reasks, decoding)
+    return MapGPT(step, backend, ledger, max_reasks, decoding, budget)

@@ -43,6 +43,7 @@ from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
 from maconav.map import HEADINGS, snap, turn_towards
+from maconav.master import MasterConfig
 from maconav.types import (
     Action,
     ActionOutcome,
@@ -130,8 +131,9 @@ class NavGPT(Baseline):
 
     def __init__(self, step: float, backend: LLMBackend | None = None,
                  ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, history: int = 12) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding)
+                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
+                 history: int = 12) -> None:
+        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
         self.history = history
         self.entries: list[Entry] = []
 
@@ -228,6 +230,7 @@ class NavGPT(Baseline):
 
 
 def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None) -> Navigator:
+          max_reasks: int = 2, decoding: Decoding | None = None,
+          budget: MasterConfig | None = None) -> Navigator:
     """The NavGPT baseline on ``backend``; without one, its rule counterpart."""
-    return NavGPT(step, backend, ledger, max_reasks, decoding)
+    return NavGPT(step, backend, ledger, max_reasks, decoding, budget)
