@@ -329,8 +329,11 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     rows = expand_rows(args.rows)
     config = _config(args, suite=args.suite, episodes=args.episodes,
                      seed_offset=args.seed_offset)
-    out = args.out or default_run_dir(config).with_name(
-        default_run_dir(config).name.rsplit("-", 1)[0] + "-ablate")
+    if args.out is None:
+        stamped = default_run_dir(config)  # <stamp>-<suite>-<ablation>
+        out = stamped.with_name(stamped.name.rsplit("-", 1)[0] + "-ablate")
+    else:
+        out = args.out
     failures: list[Any] = []
     with tqdm(total=len(rows) * (config.episodes + args.warmup), file=sys.stderr, desc="ablate",
               unit="ep", delay=0.5) as bar:
