@@ -163,8 +163,11 @@ def test_candidates_offer_landmarks_then_one_cell_per_frontier_region() -> None:
 @pytest.mark.parametrize("module", [navgpt, mapgpt, coela], ids=lambda m: m.__name__)
 def test_build_has_the_registry_contract(module: ModuleType) -> None:
     parameters = inspect.signature(module.build).parameters
-    assert list(parameters) == ["step", "backend", "ledger", "max_reasks", "decoding"]
-    assert [p.default for p in list(parameters.values())[1:]] == [None, None, 2, None]
+    assert list(parameters) == ["step", "backend", "ledger", "max_reasks", "decoding",
+                                "budget"]
+    assert [p.default for p in list(parameters.values())[1:]] == [None, None, 2, None, None]
     name = module.__name__.rsplit(".", 1)[1]
-    built = get_ablation(f"{name}-rules").navigator_for(RunConfig(suite="chain-3"), 1.0)
+    config = RunConfig(suite="chain-3", master={"max_steps_base": 7})
+    built = get_ablation(f"{name}-rules").navigator_for(config, 1.0)
     assert type(built).__module__ == module.__name__ and built.brain.asker is None
+    assert built.budget.max_steps_base == 7  # the run's budget reaches the baseline
