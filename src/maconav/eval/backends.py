@@ -19,13 +19,14 @@ import multiprocessing
 import traceback
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, Protocol
 
 from maconav.config import RunConfig
 from maconav.eval import runner
 from maconav.eval.ablations import get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.runner import EpisodeFailure, EpisodeOutput, episode_output
+from maconav.eval.runner import EpisodeFailure, EpisodeOutput, RunError, episode_output
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
@@ -114,7 +115,15 @@ class ProcessPoolBackend:
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    yield future.result()
+                    try:
+                        output = future.result()
+                    except BrokenProcessPool:
+                        raise RunError(
+                            "a worker process died (killed, out of memory, or it could not "
+                            "import the main module: run scripts from a file, under if "
+                            "__name__ == '__main__'); finished episodes are kept, and the "
+                            "same command resumes") from None
+                    yield output
                     nxt = next(todo, None)
                     if nxt is not None:
                         pending.add(self._pool.submit(run_one, config, nxt))
