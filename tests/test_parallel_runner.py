@@ -17,7 +17,7 @@ import pytest
 from maconav.config import RunConfig
 from maconav.eval import runner
 from maconav.eval.backends import EpisodeFailure, run_one
-from maconav.eval.runner import EpisodeResult, compare_runs, run_suite
+from maconav.eval.runner import EpisodeResult, RunError, compare_runs, run_suite
 
 CONFIG = RunConfig(suite="chain-3", episodes=6)
 
@@ -82,7 +82,7 @@ def test_run_one_never_raises_for_the_episode() -> None:
 def test_a_cassette_is_not_recorded_by_several_workers(tmp_path) -> None:
     config = RunConfig.model_validate({**CONFIG.model_dump(), "llm": {
         "base_url": "mirror", "cassette": str(tmp_path / "c.jsonl")}})
-    with pytest.raises(ValueError, match="recorded by one process"):
+    with pytest.raises(RunError, match="recorded by one process"):
         run_suite(config, workers=2)
 
 

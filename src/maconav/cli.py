@@ -349,8 +349,10 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     warm = f"; banks warmed on {args.warmup} episodes" if args.warmup else ""
     print(f"{config.suite}, {config.episodes} episodes from seed {config.seed_offset}{warm}; "
           f"95% bootstrap intervals in brackets")
-    print(format_table({r.name: r.metrics for r in table_rows},
-                       {r.name: r.intervals for r in table_rows}))
+    label = {r.name: r.name + (" (privileged)" if ABLATIONS[r.name].privileged else "")
+             for r in table_rows}
+    print(format_table({label[r.name]: r.metrics for r in table_rows},
+                       {label[r.name]: r.intervals for r in table_rows}))
     full = next((r for r in table_rows if r.name == "full" and r.metrics is not None), None)
     for row in table_rows:
         if row.not_applicable is not None:

@@ -143,7 +143,7 @@ class RayBackend:
         try:
             import ray
         except ImportError:
-            raise RuntimeError("--backend ray needs pip install 'maconav[ray]'") from None
+            raise RunError("--backend ray needs Ray: pip install 'maconav[ray]'") from None
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
@@ -176,7 +176,7 @@ def make_backend(name: BackendName, workers: int, runtime: LLMRuntime | None = N
     if name == "ray":
         return RayBackend(address, workers)
     if name != "local":
-        raise ValueError(f"unknown backend {name!r}: use local or ray")
+        raise RunError(f"unknown backend {name!r}: use local or ray")
     return InProcessBackend(runtime) if workers == 1 else ProcessPoolBackend(workers)
 
 
@@ -185,5 +185,5 @@ def check_parallel(config: RunConfig, workers: int, backend: BackendName) -> Non
     get_suite(config.suite)
     if (workers > 1 or backend == "ray") and config.llm.cassette is not None and \
             config.llm.cassette_mode != "replay":
-        raise ValueError("a cassette is recorded by one process: use --workers 1, or "
-                         "--cassette-mode replay")
+        raise RunError("a cassette is recorded by one process: use --workers 1, or "
+                       "--cassette-mode replay")

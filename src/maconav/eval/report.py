@@ -25,6 +25,7 @@ import networkx
 import numpy as np
 
 from maconav.config import RunConfig
+from maconav.eval.ablations import ABLATIONS
 from maconav.eval.metrics import SuiteMetrics, suite_metrics
 from maconav.eval.runner import EpisodeFailure, EpisodeResult, RunError, RunManifest
 from maconav.eval.stats import METRICS, Interval, bootstrap_intervals
@@ -77,7 +78,10 @@ class RunSummary:
 
     @property
     def label(self) -> str:
-        return self.manifest.config.ablation
+        """The row name; a reference that reads ground truth says so."""
+        name = self.manifest.config.ablation
+        return name + (" (privileged)" if name in ABLATIONS and ABLATIONS[name].privileged
+                       else "")
 
     def breakdown(self) -> Counter[str]:
         kinds = Counter(failure_kind(r.final_phase, r.reason, r.metrics.success)
@@ -310,7 +314,7 @@ def write_report(run_dirs: list[Path], out: Path) -> Path:
         result = _episode_to_draw(r)
         if result is None:
             continue
-        stem = f"{r.label}-episode-{result.index}"
+        stem = f"{r.manifest.config.ablation}-episode-{result.index}"
         traj = trajectory_figure(r, result, figures / f"{stem}-trajectory.png")
         ended = failure_kind(result.final_phase, result.reason, result.metrics.success)
         lines += [f"### {r.label}: episode {result.index}", "",

@@ -347,7 +347,7 @@ def run_suite(
     runtime = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
     parallel = workers > 1 or backend != "local"
     if parallel and on_event is not None:
-        raise ValueError("live trace events need --workers 1 and the local backend")
+        raise RunError("live trace events need --workers 1 and the local backend")
     runner = None
     try:
         writer = RunWriter(out, config, runtime.describe() if runtime else None) \
