@@ -405,7 +405,7 @@ class MapExecutor:
         if spec.place is not None and spec.label is None:
             return set()  # a room, region or open doorway: nothing the map can localise
         around = Surroundings.from_map(self.map) if spec.relation is not None else None
-        goals = set()
+        goals: set[State] = set()
         for sighting in self.map.landmarks(label=spec.label):
             x, y = self.map.position(sighting.vertex)
             if not spec.accepts(sighting.label, sighting.color, x, y, sighting.state):

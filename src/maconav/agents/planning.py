@@ -78,9 +78,9 @@ _PRONOUNS = frozenset({"it", "them", "there"})
 def _babyai_object(text: str, phrase: str) -> LandmarkSpec:
     """BabyAI's object phrase: ``[the|a] [colour] type [relation…] [location]``."""
     location = None
-    for words, loc in _LOCATIONS.items():
-        if text.endswith(" " + words):
-            location, text = loc, text[: -len(words) - 1]
+    for form, loc in _LOCATIONS.items():
+        if text.endswith(" " + form):
+            location, text = loc, text[: -len(form) - 1]
             break
     head, *relations = _RELATION.split(text, maxsplit=1)
     tokens = head.split()

@@ -17,11 +17,13 @@ True
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 from minigrid.envs.babyai.core.verifier import GoToInstr, Instr, ObjDesc
 from minigrid.utils.baby_ai_bot import BabyAIBot
 
 from maconav.agents.baselines.base import EpisodeLog
+from maconav.robots.base import Robot
 from maconav.robots.minigrid import MiniGridRobot, OrderedInstr
 from maconav.types import Action, EpisodeRecord, OutcomeStatus, SceneDescription, TraceEvent
 
@@ -57,18 +59,18 @@ class BabyAIBotNavigator:
     def __init__(self, budget: int = 1000) -> None:
         self.budget = budget
 
-    def run_episode(self, robot: MiniGridRobot, instruction: str,  # type: ignore[override]
+    def run_episode(self, robot: Robot, instruction: str,
                     on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
         if not isinstance(robot, MiniGridRobot):
             raise PrivilegedError("the BabyAI bot needs a MiniGrid robot (it reads the grid)")
-        env = robot.env
+        env = robot.env.unwrapped
         try:
-            bot = _bot(env, env.unwrapped.instrs)
+            bot = _bot(robot.env, env.instrs)
         except AssertionError as exc:  # the bot's parser: "unknown instruction type"
             raise PrivilegedError(f"the BabyAI bot cannot follow this instruction: {exc}") \
                 from None
         log = EpisodeLog(instruction, on_event)
-        actions = env.unwrapped.actions
+        actions = env.actions
         ours = {actions.left: Action.TURN_LEFT, actions.right: Action.TURN_RIGHT,
                 actions.forward: Action.MOVE_FORWARD, actions.toggle: Action.MOVE_FORWARD,
                 actions.done: Action.STOP}
@@ -83,7 +85,7 @@ class BabyAIBotNavigator:
                 return log.finish("FAILED", f"the bot wants {actions(suggested).name}, which "
                                             f"the go-to action space does not have")
             pose = robot.pose()
-            outcome = log.timed(lambda a=action: robot.execute(a))
+            outcome = log.timed(partial(robot.execute, action))
             log.step(SceneDescription(pose=pose, summary="privileged: full grid"), action,
                      f"bot: {actions(suggested).name}", outcome, agent="babyai-bot")
             # our MoveForward into a closed door opens it and steps in; the bot asked only

@@ -272,7 +272,8 @@ def _cell(summary: RunSummary, metric: str) -> str:
 def _episode_to_draw(summary: RunSummary) -> EpisodeResult | None:
     """The first failure (more to learn from), else the first episode."""
     failed = [r for r in summary.results if not r.metrics.success]
-    return (failed or summary.results or [None])[0]
+    chosen = failed or summary.results
+    return chosen[0] if chosen else None
 
 
 def write_report(run_dirs: list[Path], out: Path) -> Path:
