@@ -198,3 +198,15 @@ def test_warmed_banks_for_the_memory_table(tmp_path) -> None:
     again = run_ablations(config, ["full"], tmp_path, warmup=3)
     assert [r.deterministic() for r in again[0].results] == \
         [r.deterministic() for r in full.results]
+
+
+def test_the_ablation_example_runs(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "ablation_table.py"
+    done = subprocess.run([sys.executable, str(example), "chain-3", "2", "2"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "no-executor: beyond full's intervals:" in done.stdout
+    assert (tmp_path / "runs" / "example-ablation" / "report" / "report.md").exists()
