@@ -19,6 +19,7 @@ import json
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from maconav.config import RunConfig
@@ -107,12 +108,12 @@ def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = Non
     for name in rows:
         ablation = ABLATIONS[name]
         row = AblationRow(name, ablation.description)
+        row_progress = partial(progress, name) if progress is not None else None
         row_config = config.model_copy(update={"ablation": name})
         if warmup and ablation.navigator is None and ablation.switches.memory and \
                 not ablation.requires_llm:
             assert out is not None
-            bank = warm_bank(row_config, warmup, out / name / "bank",
-                             (lambda r, name=name: progress(name, r)) if progress else None)
+            bank = warm_bank(row_config, warmup, out / name / "bank", row_progress)
             row_config = row_config.model_copy(update={"bank": bank})
         try:
             ablation.llm_config(config.llm)
@@ -130,8 +131,8 @@ def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = Non
 
         metrics, results = run_suite(
             row_config, out / name if out is not None else None,
-            progress=(lambda r, name=name: progress(name, r)) if progress else None,
-            workers=workers, backend=backend, address=address, on_failure=failed)
+            progress=row_progress, workers=workers, backend=backend, address=address,
+            on_failure=failed)
         row.metrics, row.results, row.failures = metrics, results, len(failures)
         row.intervals = bootstrap_intervals([r.metrics for r in results])
         table_rows.append(row)
