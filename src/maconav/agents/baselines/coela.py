@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from pydantic import Field
 
-from maconav.agents.baselines.base import EpisodeLog, Navigator
+from maconav.agents.baselines.base import EpisodeLog
 from maconav.agents.baselines.common import (
     Candidate,
     Leg,
@@ -37,11 +37,8 @@ from maconav.agents.baselines.common import (
     landmark_phrase,
 )
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
-from maconav.llm.accounting import CallLedger
-from maconav.llm.backend import LLMBackend
-from maconav.llm.types import Decoding, Message
+from maconav.llm.types import Message
 from maconav.map import CellStatus
-from maconav.master import MasterConfig
 from maconav.types import Pose, SceneDescription
 
 _PREVIOUS = 5
@@ -63,13 +60,8 @@ class CoELA(MapBaseline):
     """The CoELA-style agent; its rule counterpart without a backend."""
 
     role = "coela"
-
-    def __init__(self, step: float, backend: LLMBackend | None = None,
-                 ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
-                 max_plan_steps: int = 40) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
-        self.max_plan_steps = max_plan_steps
+    #: actions a high-level plan may take before it counts as failed
+    max_plan_steps = 40
 
     def options(self, pose: Pose) -> list[Option]:
         """The plans the memory allows now, nearest first; "stop" last."""
@@ -135,8 +127,7 @@ class CoELA(MapBaseline):
         return f"reached {t.index} of {len(t.subtasks)} targets ({reached}); {left}"
 
 
-def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None,
-          budget: MasterConfig | None = None) -> Navigator:
-    """The CoELA baseline on ``backend``; without one, its rule counterpart."""
-    return CoELA(step, backend, ledger, max_reasks, decoding, budget)
+#: The registry's entry point, ``build(step, backend=None, ledger=None, max_reasks=2,
+#: decoding=None, budget=None)``: the CoELA baseline on ``backend``; without one, its rule
+#: counterpart.
+build = CoELA

@@ -23,7 +23,7 @@ from typing import Annotated
 
 from pydantic import Field
 
-from maconav.agents.baselines.base import EpisodeLog, Navigator
+from maconav.agents.baselines.base import EpisodeLog
 from maconav.agents.baselines.common import (
     Candidate,
     Goal,
@@ -35,11 +35,8 @@ from maconav.agents.baselines.common import (
     landmark_phrase,
 )
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
-from maconav.llm.accounting import CallLedger
-from maconav.llm.backend import LLMBackend
-from maconav.llm.types import Decoding, Message
+from maconav.llm.types import Message
 from maconav.map import CellStatus
-from maconav.master import MasterConfig
 from maconav.types import Pose, SceneDescription
 
 _TRAJECTORY = 20
@@ -55,13 +52,8 @@ class MapGPT(MapBaseline):
     """The MapGPT-style agent; its rule counterpart without a backend."""
 
     role = "mapgpt"
-
-    def __init__(self, step: float, backend: LLMBackend | None = None,
-                 ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
-                 replan_every: int = 8) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
-        self.replan_every = replan_every
+    #: actions a plan may take before the model is asked again
+    replan_every = 8
 
     def reset(self, pose: Pose) -> None:
         super().reset(pose)
@@ -188,8 +180,7 @@ class MapGPT(MapBaseline):
         return list(lines.values())
 
 
-def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None,
-          budget: MasterConfig | None = None) -> Navigator:
-    """The MapGPT baseline on ``backend``; without one, its rule counterpart."""
-    return MapGPT(step, backend, ledger, max_reasks, decoding, budget)
+#: The registry's entry point, ``build(step, backend=None, ledger=None, max_reasks=2,
+#: decoding=None, budget=None)``: the MapGPT baseline on ``backend``; without one, its rule
+#: counterpart.
+build = MapGPT

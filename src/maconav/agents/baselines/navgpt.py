@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-from maconav.agents.baselines.base import EpisodeLog, Navigator
+from maconav.agents.baselines.base import EpisodeLog
 from maconav.agents.baselines.common import (
     Baseline,
     Move,
@@ -39,11 +39,8 @@ from maconav.agents.baselines.common import (
     matching,
 )
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point
-from maconav.llm.accounting import CallLedger
-from maconav.llm.backend import LLMBackend
-from maconav.llm.types import Decoding, Message
+from maconav.llm.types import Message
 from maconav.map import HEADINGS, snap, turn_towards
-from maconav.master import MasterConfig
 from maconav.types import (
     Action,
     ActionOutcome,
@@ -128,14 +125,9 @@ class NavGPT(Baseline):
     """The NavGPT-style agent; its rule counterpart without a backend."""
 
     role = "navgpt"
-
-    def __init__(self, step: float, backend: LLMBackend | None = None,
-                 ledger: CallLedger | None = None, max_reasks: int = 2,
-                 decoding: Decoding | None = None, budget: MasterConfig | None = None,
-                 history: int = 12) -> None:
-        super().__init__(step, backend, ledger, max_reasks, decoding, budget)
-        self.history = history
-        self.entries: list[Entry] = []
+    #: how many earlier steps the prompt shows
+    history = 12
+    entries: list[Entry]
 
     def reset(self, pose: Pose) -> None:
         self.entries = []
@@ -229,8 +221,7 @@ class NavGPT(Baseline):
         return Action.TURN_RIGHT if last is Action.TURN_RIGHT else Action.TURN_LEFT
 
 
-def build(step: float, backend: LLMBackend | None = None, ledger: CallLedger | None = None,
-          max_reasks: int = 2, decoding: Decoding | None = None,
-          budget: MasterConfig | None = None) -> Navigator:
-    """The NavGPT baseline on ``backend``; without one, its rule counterpart."""
-    return NavGPT(step, backend, ledger, max_reasks, decoding, budget)
+#: The registry's entry point, ``build(step, backend=None, ledger=None, max_reasks=2,
+#: decoding=None, budget=None)``: the NavGPT baseline on ``backend``; without one, its rule
+#: counterpart.
+build = NavGPT
