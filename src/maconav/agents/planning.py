@@ -121,14 +121,13 @@ def parse_object(phrase: str, verb: str = "go to") -> LandmarkSpec:
     """
     text = " ".join(phrase.strip(" ,.").lower().split())
     body = re.sub(r"^(?:the|a|an)\s+", "", text)
-    head_word = re.split(r" (?:between|by|along|of|behind|into|to|in|next to|near) ", body)[0]
+    head = re.split(r" (?:between|by|along|of|behind|into|to|in|next to|near) ", body)[0]
     if body in _PRONOUNS:
         return LandmarkSpec(label=body)
     via = re.fullmatch(r"(.+?) (?:through|via) the (glass door|door|doorway)", body)
     if via is not None and verb in _PLACE_VERBS:  # "enter the lab through the glass door"
         return _place(RegionRef(via.group(2), re.sub(r"^the ", "", via.group(1))))
-    looks_like_place = verb in _PLACE_VERBS or head_word.split()[-1:] and \
-        head_word.split()[-1] in _PLACE_HEADS
+    looks_like_place = verb in _PLACE_VERBS or head.rpartition(" ")[2] in _PLACE_HEADS
     if looks_like_place or re.match(
             r"(?:glass door|door|doorway) (?:into|to|of|leading|between) ", body):
         region = parse_region_phrase(text)
