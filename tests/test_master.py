@@ -25,6 +25,7 @@ from maconav.agents.protocols import (
     Observer,
     Planner,
     Retrieved,
+    RiskSource,
 )
 from maconav.map import GeoTopoMap
 from maconav.master import (
@@ -42,6 +43,7 @@ from maconav.types import (
     Action,
     ActionOutcome,
     ActionProposal,
+    Assessment,
     Detection,
     Direction,
     EpisodeRecord,
@@ -256,11 +258,20 @@ class FakeLocal:
     def __init__(self, veto_at: Sequence[int] = ()) -> None:
         self.veto_at = set(veto_at)
 
+    def reset(self) -> None:
+        pass
+
+    def assess(self, description: SceneDescription, risk: RiskSource, t: int) -> Assessment:
+        return Assessment()
+
     def pre_check(self, proposal: ActionProposal, description: SceneDescription,
-                  subtask: Subtask, risk: RiskAlert | None, t: int) -> ReflectionEvent:
+                  subtask: Subtask, risk: RiskSource, t: int) -> Assessment:
         flagged = t in self.veto_at
-        return ReflectionEvent(t=t, kind="pre_check", flagged=flagged, action=proposal.action,
-                               detail="vetoed by the test" if flagged else "fine")
+        check = ReflectionEvent(t=t, kind="pre_check", flagged=flagged, action=proposal.action,
+                                detail="vetoed by the test" if flagged else "fine")
+        veto = [ReflectionEvent(t=t, kind="veto", flagged=True, action=proposal.action,
+                                detail=check.detail)] if flagged else []
+        return Assessment(events=[check, *veto], veto=flagged)
 
     def post_check(self, proposal: ActionProposal, outcome: ActionOutcome,
                    t: int) -> ReflectionEvent:
@@ -368,13 +379,14 @@ def test_a_successful_episode_ends_with_the_masters_own_stop() -> None:
     assert record.steps[-1].reason == "all subtasks verified done"
     assert record.subtasks_done == [0]
     assert "Stop" in record.reason
-    assert record.trace[-1].phase == "EVALUATION"
+    assert record.trace[-2].phase == "EVALUATION" and record.trace[-1].agent == "master"
     assert [s.t for s in record.steps] == list(range(5))
     assert [s.pose.x for s in record.steps] == [0, 1, 2, 3, 4]
     # the loop: PLANNING, then (PERCEPTION, ACTION, EVALUATION) per action
     assert phases(record) == [("PLANNING", "PERCEPTION")] + [
         ("PERCEPTION", "ACTION"), ("ACTION", "EVALUATION"), ("EVALUATION", "PERCEPTION")] * 3 + [
-        ("PERCEPTION", "ACTION"), ("ACTION", "EVALUATION"), ("EVALUATION", "DONE")]
+        ("PERCEPTION", "ACTION"), ("ACTION", "EVALUATION"), ("EVALUATION", "ACTION"),
+        ("ACTION", "DONE")]  # the Master's Stop goes through ACTION
     # memory was consulted for the plan, global reflection ran once and its experiences stored
     assert memory.queries == ["go to the red ball"]
     assert glob.reviews == [(5, "go to the red ball", "DONE")]

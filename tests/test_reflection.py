@@ -89,18 +89,47 @@ def alert(cleared: bool = True) -> RiskAlert:
                      cause=TRANSPARENT, advice="detour")
 
 
+def no_risk(features: str) -> RiskAlert | None:
+    return None
+
+
 def test_pre_check_vetoes_a_move_into_a_reported_obstacle() -> None:
-    check = RuleBasedLocalReflector().pre_check(MOVE, scene(front_free=False), SUBTASK, None, 3)
-    assert check.flagged and "blocked" in check.detail and check.t == 3
+    found = RuleBasedLocalReflector().pre_check(MOVE, scene(front_free=False), SUBTASK,
+                                                no_risk, 3)
+    check, veto = found.events
+    assert found.veto and check.flagged and "blocked" in check.detail and check.t == 3
+    assert veto.kind == "veto" and not found.prices  # not memory's veto: nothing priced
 
 
 def test_pre_check_vetoes_on_a_risk_alert_unless_the_risk_was_accepted() -> None:
     local = RuleBasedLocalReflector()
-    check = local.pre_check(MOVE, scene(glare=True), SUBTASK, alert(), 0)
-    assert check.flagged and check.experience_id == "e1"
+    asked: list[str] = []
+
+    def risk(features: str) -> RiskAlert:
+        asked.append(features)
+        return alert()
+
+    found = local.pre_check(MOVE, scene(glare=True), SUBTASK, risk, 0)
+    retrieval, check, veto = found.events
+    assert asked == ["glare ahead"] and retrieval.kind == "retrieval"
+    assert found.veto and check.flagged and check.experience_id == "e1"
+    # memory's veto prices the cell ahead with the alert's probability
+    assert [(p.x, p.y, p.probability) for p in found.prices] == [(1.0, 0.0, 1.0)]
     accepted = MOVE.model_copy(update={"risk_accepted": True})
-    assert not local.pre_check(accepted, scene(glare=True), SUBTASK, alert(), 0).flagged
-    assert not local.pre_check(MOVE, scene(glare=True), SUBTASK, None, 0).flagged
+    assert not local.pre_check(accepted, scene(glare=True), SUBTASK, risk, 0).veto
+    assert not local.pre_check(MOVE, scene(glare=True), SUBTASK, no_risk, 0).veto
+    weak = local.pre_check(MOVE, scene(glare=True), SUBTASK, lambda f: alert(cleared=False), 0)
+    assert not weak.veto and [e.kind for e in weak.events] == ["pre_check"]
+
+
+def test_assess_prices_each_cued_situation_once() -> None:
+    local = RuleBasedLocalReflector()
+    found = local.assess(scene(glare=True), lambda features: alert(), 4)
+    assert [e.kind for e in found.events] == ["retrieval"] and found.events[0].t == 4
+    assert [(p.x, p.y) for p in found.prices] == [(1.0, 0.0)]
+    assert local.assess(scene(glare=True), lambda features: alert(), 5).events == []
+    local.reset()
+    assert len(local.assess(scene(glare=True), lambda features: alert(), 6).prices) == 1
 
 
 def test_post_check_flags_no_motion_when_motion_was_expected() -> None:

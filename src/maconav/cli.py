@@ -196,7 +196,7 @@ def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
 
 
 def _print_event(index: int, event: TraceEvent) -> None:
-    print(f"t={event.t:4d}  {event.phase:>10} → {event.next_phase:<10} "
+    print(f"t={event.t:4d}  {event.phase.value:>10} → {event.next_phase.value:<10} "
           f"[{event.agent}] {event.summary}")
 
 

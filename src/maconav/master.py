@@ -4,46 +4,55 @@ The transition table is data: ``TRANSITIONS`` maps each phase to the phases it
 may hand over to, and ``Master`` has one handler per phase. Every transition
 is recorded as a ``TraceEvent`` with the agent that was called and a short
 summary. A step budget ends the episode in FAILED; when the planner reports
-the last subtask done, the Master itself sends Stop.
+the last subtask done, the Master orders Stop, which goes through ACTION like
+every other action.
 
 >>> from maconav.master import TRANSITIONS, Phase
 >>> sorted(p.value for p in TRANSITIONS[Phase.ACTION])
-['EVALUATION', 'FAILED', 'REFLECTION']
+['DONE', 'EVALUATION', 'FAILED', 'REFLECTION']
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
-from enum import Enum
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from networkx import node_link_data
 from pydantic import Field
 
+from maconav.agents.conformance import check_agents
 from maconav.agents.protocols import (
     Executor,
     GlobalReflector,
     LocalReflector,
+    MapHolder,
+    MapView,
     Memory,
+    MismatchMarker,
     Observer,
     Planner,
+    Replanner,
+    RiskPricer,
+    SubtaskChooser,
 )
-from maconav.agents.reflection import ahead_of, cell_features, situation
+from maconav.coordination import FIXED_PIPELINE, MASTER, ChooseSubtask, Coordination
 from maconav.llm.accounting import CallLedger
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
     ActionOutcome,
     ActionProposal,
+    Assessment,
     EpisodeRecord,
+    MapStats,
     Model,
     OutcomeStatus,
+    Phase,
     Plan,
     Pose,
     ReflectionEvent,
-    RiskAlert,
     SceneDescription,
     StepRecord,
     Subtask,
@@ -51,18 +60,10 @@ from maconav.types import (
     Usage,
 )
 
+__all__ = ["TERMINAL", "TRANSITIONS", "EpisodeState", "Master", "MasterConfig", "Phase",
+           "Transition"]
+
 T = TypeVar("T")
-
-
-class Phase(str, Enum):
-    PLANNING = "PLANNING"
-    PERCEPTION = "PERCEPTION"
-    ACTION = "ACTION"
-    REFLECTION = "REFLECTION"
-    EVALUATION = "EVALUATION"
-    DONE = "DONE"
-    FAILED = "FAILED"
-
 
 TERMINAL = frozenset({Phase.DONE, Phase.FAILED})
 
@@ -70,10 +71,12 @@ TERMINAL = frozenset({Phase.DONE, Phase.FAILED})
 TRANSITIONS: dict[Phase, frozenset[Phase]] = {
     Phase.PLANNING: frozenset({Phase.PERCEPTION, Phase.FAILED}),
     Phase.PERCEPTION: frozenset({Phase.ACTION}),
-    Phase.ACTION: frozenset({Phase.EVALUATION, Phase.REFLECTION, Phase.FAILED}),
+    Phase.ACTION: frozenset({Phase.EVALUATION, Phase.REFLECTION, Phase.DONE, Phase.FAILED}),
     Phase.REFLECTION: frozenset({Phase.PERCEPTION, Phase.FAILED}),
-    Phase.EVALUATION: frozenset({Phase.PERCEPTION, Phase.DONE, Phase.FAILED}),
+    Phase.EVALUATION: frozenset({Phase.PERCEPTION, Phase.ACTION, Phase.FAILED}),
 }
+
+_NO_MAP = MapStats(vertices=0, edges=0, blocked_edges=0, frontiers=0, landmarks=0)
 
 
 class MasterConfig(Model):
@@ -109,10 +112,11 @@ class EpisodeState:
     done: list[int] = field(default_factory=list)
     focus: Subtask | None = None
     description: SceneDescription | None = None
+    order: ActionProposal | None = None
+    """an action the Master itself ordered (Stop after the last subtask)"""
     proposal: ActionProposal | None = None
     outcome: ActionOutcome | None = None
     reflections: list[ReflectionEvent] = field(default_factory=list)
-    assessed: set[tuple[tuple[int, int], str]] = field(default_factory=set)
     actions: int = 0
     trace: list[TraceEvent] = field(default_factory=list)
     steps: list[StepRecord] = field(default_factory=list)
@@ -129,6 +133,35 @@ class EpisodeState:
         return [s for s in groups[self.group] if s.index not in self.done]
 
 
+@dataclass(frozen=True)
+class _ExecutorHooks:
+    """The executor's optional hooks, or the defaults ``protocols`` documents."""
+
+    choose: ChooseSubtask
+    alternative: Callable[[Subtask, SceneDescription, Sequence[StepRecord], ActionProposal],
+                          ActionProposal]
+    note_risk: Callable[[float, float, float], None]
+    on_mismatch: Callable[[ActionProposal, ActionOutcome], str]
+    map_view: Callable[[], MapView | None]
+
+    @classmethod
+    def of(cls, executor: Executor) -> _ExecutorHooks:
+        def again(subtask: Subtask, description: SceneDescription,
+                  history: Sequence[StepRecord], vetoed: ActionProposal) -> ActionProposal:
+            return executor.decide(subtask, description, history)
+
+        return cls(
+            choose=executor.choose if isinstance(executor, SubtaskChooser)
+            else lambda pending, history: pending[0],
+            alternative=executor.alternative if isinstance(executor, Replanner) else again,
+            note_risk=executor.note_risk if isinstance(executor, RiskPricer)
+            else lambda x, y, p: None,
+            on_mismatch=executor.on_mismatch if isinstance(executor, MismatchMarker)
+            else lambda proposal, outcome: "nothing marked",
+            map_view=executor.map_view if isinstance(executor, MapHolder) else lambda: None,
+        )
+
+
 class Master:
     """Holds the robot and passes typed messages between the sub-agents."""
 
@@ -142,9 +175,13 @@ class Master:
         global_reflector: GlobalReflector | None = None,
         config: MasterConfig | None = None,
         ledger: CallLedger | None = None,
+        coordination: Coordination | None = None,
     ) -> None:
         """``ledger`` is where LLM-driven agents book their calls; the Master keeps its
-        step current, so every call is charged to the step that made it."""
+        step current, so every call is charged to the step that made it. Agents are
+        checked against their protocols when an episode starts (they may be swapped in
+        between, e.g. by an LLM runtime). ``coordination`` defaults to the Master's own
+        policy, or the fixed pipeline when ``config.coordination`` is false."""
         self.planner = planner
         self.observer = observer
         self.executor = executor
@@ -153,6 +190,9 @@ class Master:
         self.global_reflector = global_reflector
         self.config = config or MasterConfig()
         self.ledger = ledger
+        self.coordination: Coordination = coordination or (
+            MASTER if self.config.coordination else FIXED_PIPELINE)
+        self.hooks = _ExecutorHooks.of(executor)
         self.handlers: dict[Phase, Callable[[Robot, EpisodeState], Transition]] = {
             Phase.PLANNING: self._planning,
             Phase.PERCEPTION: self._perception,
@@ -161,18 +201,36 @@ class Master:
             Phase.EVALUATION: self._evaluation,
         }
 
+    @property
+    def agents(self) -> dict[str, Any]:
+        """Role → agent, as ``maconav.testing.check_agents`` takes them."""
+        return {"planner": self.planner, "observer": self.observer,
+                "executor": self.executor, "memory": self.memory,
+                "local_reflector": self.local, "global_reflector": self.global_reflector}
+
+    @property
+    def reflector(self) -> LocalReflector | None:
+        """Local reflection, when it is switched on and the coordination policy uses it."""
+        on = self.config.local_reflection and self.coordination.reflects
+        return self.local if on else None
+
     # -- the loop ----------------------------------------------------------------------------
 
     def run(self, robot: Robot, instruction: str) -> Generator[TraceEvent, None, EpisodeRecord]:
         """Run one episode on a reset robot, yielding each transition as it happens.
 
         The finished ``EpisodeRecord`` is the generator's return value; use
-        ``run_episode`` to get it directly.
+        ``run_episode`` to get it directly. Raises ``AgentCheckError`` before the
+        first step when an agent does not satisfy its role's protocol.
         """
+        check_agents(self.agents)
+        self.hooks = _ExecutorHooks.of(self.executor)
         state = EpisodeState(instruction=instruction)
         first_call = len(self.ledger.records) if self.ledger is not None else 0
         self.memory.reset(instruction)
         self.executor.reset(robot.pose())
+        if self.local is not None:
+            self.local.reset()
         phase = Phase.PLANNING
         while phase not in TERMINAL:
             started = time.perf_counter()
@@ -181,7 +239,7 @@ class Master:
             step = self.handlers[phase](robot, state)
             if step.next not in TRANSITIONS[phase]:
                 raise RuntimeError(f"illegal transition {phase.value} → {step.next.value}")
-            event = TraceEvent(t=state.actions, phase=phase.value, next_phase=step.next.value,
+            event = TraceEvent(t=state.actions, phase=phase, next_phase=step.next,
                                agent=step.agent, summary=step.summary)
             state.trace.append(event)
             state.wall_agents_s += time.perf_counter() - started
@@ -195,6 +253,7 @@ class Master:
                 self.memory.history, instruction, phase.value))
         calls = self.ledger.records[first_call:] if self.ledger is not None else []
         usage = self.ledger.totals(calls) if self.ledger is not None else Usage()
+        view = self.hooks.map_view()
         return EpisodeRecord(
             instruction=instruction, plan=state.plan, steps=state.steps,
             trace=state.trace,
@@ -202,7 +261,8 @@ class Master:
             view_turns=state.view_turns, wall_env_s=state.wall_env_s,
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
-            extra={"map": node_link_data(self.executor.map.to_networkx(), edges="edges")},
+            extra={} if view is None else {
+                "map": node_link_data(view.to_networkx(), edges="edges")},
         )
 
     def run_episode(self, robot: Robot, instruction: str,
@@ -236,9 +296,8 @@ class Master:
                           f"{len(state.plan.subtasks)} subtasks: {names}")
 
     def _perception(self, robot: Robot, state: EpisodeState) -> Transition:
-        pending = state.pending()
-        state.focus = self.executor.choose(pending, self.memory.history) \
-            if self.config.coordination else pending[0]
+        state.focus = self.coordination.focus(state.pending(), self.hooks.choose,
+                                              self.memory.history)
         views = self._timed_env(state, robot.observe)
         state.view_turns += views.turns_used
         state.description = self.observer.describe(views, state.focus)
@@ -246,38 +305,56 @@ class Master:
                           f"[s{state.focus.index}] {state.description.to_text()}")
 
     def _action(self, robot: Robot, state: EpisodeState) -> Transition:
+        """Execute the Master's own order, or the executor's vetted proposal."""
+        assert state.description is not None
+        if state.order is not None:
+            return self._execute_order(robot, state, state.order)
+        proposal = self._propose(state)
+        return self._execute(robot, state, proposal)
+
+    def _propose(self, state: EpisodeState) -> ActionProposal:
+        """Map update, proactive risk, the executor's decision and local reflection's
+        pre-check (a veto asks the executor for an alternative)."""
         assert state.focus is not None and state.description is not None
         subtask, description, t = state.focus, state.description, state.actions
         history = self.memory.history
         self.executor.update_map(description.pose, description, t)
         state.reflections = []
-        local = self.local if self.config.local_reflection and self.config.coordination \
-            else None
+        local = self.reflector
         if local is not None:
-            self._assess_cues(state, description, t)
+            self._apply(state, local.assess(description, self.memory.risk, t))
         proposal = self.executor.decide(subtask, description, history)
-        if local is not None:
-            risk = self._risk(state, proposal, description, t)
-            check = local.pre_check(proposal, description, subtask, risk, t)
-            state.reflections.append(check)
-            if check.flagged:
-                state.reflections.append(ReflectionEvent(
-                    t=t, kind="veto", flagged=True, action=proposal.action, detail=check.detail))
-                if risk is not None and check.experience_id is not None:
-                    # a memory veto: the executor re-plans with the risk priced in
-                    self.executor.note_risk(*ahead_of(description.pose, self.executor.map.step),
-                                            risk.probability)
-                proposal = self.executor.alternative(subtask, description, history, proposal)
-                state.reflections.append(ReflectionEvent(
-                    t=t, kind="alternative", flagged=False, action=proposal.action,
-                    detail=proposal.reason))
+        if local is None:
+            return proposal
+        check = self._apply(state, local.pre_check(proposal, description, subtask,
+                                                   self.memory.risk, t))
+        if not check.veto:
+            return proposal
+        proposal = self.hooks.alternative(subtask, description, history, proposal)
+        state.reflections.append(ReflectionEvent(
+            t=t, kind="alternative", flagged=False, action=proposal.action,
+            detail=proposal.reason))
+        return proposal
+
+    def _apply(self, state: EpisodeState, assessment: Assessment) -> Assessment:
+        """Record local reflection's events and pass its risk prices to the executor."""
+        state.reflections.extend(assessment.events)
+        for price in assessment.prices:
+            self.hooks.note_risk(price.x, price.y, price.probability)
+        return assessment
+
+    def _execute(self, robot: Robot, state: EpisodeState, proposal: ActionProposal
+                 ) -> Transition:
+        """Run the proposal on the robot, compare the outcome, record the step."""
+        assert state.description is not None
         outcome = self._timed_env(state, lambda: robot.execute(proposal.action))
+        local = self.reflector
         mismatch = False
         if local is not None:
-            check = local.post_check(proposal, outcome, t)
+            check = local.post_check(proposal, outcome, state.actions)
             state.reflections.append(check)
             mismatch = check.flagged
-        self._record(state, proposal, outcome, description.pose)
+        self._record(state, proposal, outcome, state.description.pose)
         summary = f"{proposal.action.value} → {outcome.status.value}: {proposal.reason}"
         if proposal.action is Action.STOP:
             state.reason = f"executor stopped early: {proposal.reason}"
@@ -289,48 +366,23 @@ class Master:
             return Transition(Phase.REFLECTION, "executor", summary)
         return Transition(Phase.EVALUATION, "executor", summary)
 
-    def _assess_cues(self, state: EpisodeState, description: SceneDescription, t: int) -> None:
-        """Proactive risk: each floor cue is matched against stored failures whenever its
-        features change (a far "glare ahead" becomes "glare ahead, doorway" up close); a
-        match makes the executor price that cell's risk (a cost, not a ban)."""
-        step = self.executor.map.step
-        for cue in description.cues:
-            cell = (round(cue.x / step), round(cue.y / step))
-            features = cell_features((cue.x, cue.y), description, step)
-            if (cell, features) in state.assessed:
-                continue
-            state.assessed.add((cell, features))
-            alert = self._retrieve(state, features, t, None, (cue.x, cue.y))
-            if alert is not None:
-                self.executor.note_risk(cue.x, cue.y, alert.probability)
-
-    def _risk(self, state: EpisodeState, proposal: ActionProposal,
-              description: SceneDescription, t: int) -> RiskAlert | None:
-        """Match the proposal's situation F_t against stored failures."""
-        if proposal.risk_accepted:
-            return None
-        features = situation(proposal, description, self.executor.map.step)
-        if features is None:
-            return None
-        return self._retrieve(state, features, t, proposal.action, None)
-
-    def _retrieve(self, state: EpisodeState, features: str, t: int, action: Action | None,
-                  at: tuple[float, float] | None) -> RiskAlert | None:
-        """A risk query; a retrieval that clears τ_risk is logged and returned."""
-        alert = self.memory.risk(features)
-        if alert is None or not alert.cleared:
-            return None
-        state.reflections.append(ReflectionEvent(
-            t=t, kind="retrieval", flagged=True, action=action, features=features, at=at,
-            experience_id=alert.experience_id, similarity=alert.similarity, cause=alert.cause,
-            detail=f"{features!r} ~ {alert.experience_id} ({alert.similarity:.2f}): "
-                   f"{alert.advice}"))
-        return alert
+    def _execute_order(self, robot: Robot, state: EpisodeState, order: ActionProposal
+                       ) -> Transition:
+        """The Master's Stop after the last subtask: executed from the current pose."""
+        assert state.outcome is not None
+        pose = state.outcome.pose
+        outcome = self._timed_env(state, lambda: robot.execute(order.action))
+        state.reflections = []
+        self._record(state, order, outcome, pose)
+        state.order = None
+        state.reason = "all subtasks done; Stop sent"
+        return Transition(Phase.DONE, "master",
+                          f"{order.action.value} → {outcome.status.value}: {order.reason}")
 
     def _reflection(self, robot: Robot, state: EpisodeState) -> Transition:
         """Local reflection found a mismatch: mark the map, then re-decide."""
         assert state.proposal is not None and state.outcome is not None
-        marked = self.executor.on_mismatch(state.proposal, state.outcome)
+        marked = self.hooks.on_mismatch(state.proposal, state.outcome)
         if state.actions >= state.budget:
             return self._out_of_budget(state, "executor")
         return Transition(Phase.PERCEPTION, "executor",
@@ -341,10 +393,7 @@ class Master:
         assert state.plan is not None and state.description is not None
         evidence = []
         while True:
-            pending = state.pending()
-            if not self.config.coordination:
-                pending = [s for s in pending if s is state.focus] or pending[:1]
-            for subtask in pending:
+            for subtask in self.coordination.to_verify(state.pending(), state.focus):
                 verdict = self.planner.verify(subtask, state.description, self.memory.history)
                 if verdict.done:
                     state.done.append(subtask.index)
@@ -352,16 +401,11 @@ class Master:
             if state.pending():
                 break
             state.group += 1
-            if not state.pending():  # that was the last group: the Master sends Stop
-                assert state.outcome is not None
-                pose = state.outcome.pose
-                outcome = self._timed_env(state, lambda: robot.execute(Action.STOP))
-                proposal = ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
-                                          reason="all subtasks verified done")
-                state.reflections = []
-                self._record(state, proposal, outcome, pose)
-                state.reason = "all subtasks done; Stop sent"
-                return Transition(Phase.DONE, "planner", "; ".join(evidence + ["Stop"]))
+            if not state.pending():  # that was the last group: the Master orders Stop
+                state.order = ActionProposal(action=Action.STOP,
+                                             expected=OutcomeStatus.STOPPED,
+                                             reason="all subtasks verified done")
+                return Transition(Phase.ACTION, "planner", "; ".join(evidence + ["Stop"]))
         if state.actions >= state.budget:
             return self._out_of_budget(state, "planner")
         return Transition(Phase.PERCEPTION, "planner", "; ".join(evidence) or "not done yet")
@@ -383,11 +427,12 @@ class Master:
                 outcome: ActionOutcome, pose: Pose) -> None:
         assert state.description is not None
         state.proposal, state.outcome = proposal, outcome
+        view = self.hooks.map_view()
         step = StepRecord(
             t=state.actions, pose=pose,
             subtask=state.focus.index if state.focus else None, action=proposal.action,
             reason=proposal.reason, outcome=outcome, observation=state.description,
-            map=self.executor.map.stats(), reflections=state.reflections,
+            map=view.stats() if view is not None else _NO_MAP, reflections=state.reflections,
         )
         state.actions += 1
         state.steps.append(step)  # the record keeps every step, whatever memory keeps

@@ -362,6 +362,26 @@ class RiskAlert(Model):
     advice: str
 
 
+class RiskPrice(Model):
+    """Memory says the cell at (x, y) resembles past failures: the executor should price
+    it with ``probability`` (a cost, not a ban)."""
+
+    x: float
+    y: float
+    probability: float = Field(ge=0, le=1)
+
+
+class Assessment(Model):
+    """What local reflection concluded about a situation or a proposal.
+
+    ``events`` go into the step's record in order; ``prices`` are passed to the
+    executor's ``note_risk``; ``veto`` asks the executor for an alternative."""
+
+    events: list[ReflectionEvent] = Field(default_factory=list)
+    prices: list[RiskPrice] = Field(default_factory=list)
+    veto: bool = False
+
+
 class MapStats(Model):
     """A compact summary of M_t kept in every history entry."""
 
@@ -448,12 +468,24 @@ class Usage(Model):
 # --------------------------------------------------------------------------- the loop
 
 
+class Phase(str, Enum):
+    """The phases of the Master's state machine (paper §3.2.1)."""
+
+    PLANNING = "PLANNING"
+    PERCEPTION = "PERCEPTION"
+    ACTION = "ACTION"
+    REFLECTION = "REFLECTION"
+    EVALUATION = "EVALUATION"
+    DONE = "DONE"
+    FAILED = "FAILED"
+
+
 class TraceEvent(Model):
-    """One phase transition of the Master's state machine."""
+    """One phase transition of the Master's state machine (or a baseline's loop)."""
 
     t: int
-    phase: str
-    next_phase: str
+    phase: Phase
+    next_phase: Phase
     agent: str
     summary: str
 

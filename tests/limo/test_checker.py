@@ -6,7 +6,15 @@ import math
 
 import pytest
 
-from maconav.robots.checker import RobotCheckError, check_robot
+from maconav.robots.base import RobotBase
+from maconav.robots.checker import (
+    RobotCheckError,
+    Tolerances,
+    check_observe,
+    check_reset,
+    check_robot,
+    check_turns,
+)
 from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource
 from maconav.tasks.suites import get_suite
 from maconav.types import (
@@ -30,7 +38,8 @@ def test_minigrid_passes() -> None:
 def test_limo_serial_passes_against_the_emulator() -> None:
     with LimoEmulator(world=open_world(), **FAST_BASE) as emu:
         robot = make_robot(emu, view_source=SyntheticViewSource(emu.world))
-        report = check_robot(robot, distance_tolerance=0.01, angle_tolerance_deg=1.0)
+        report = check_robot(robot, distance_tolerance=0.01, angle_tolerance_deg=1.0,
+                             deterministic=False)  # a real base is not back at its start
         print(f"\nLimo check: forward {report.forward_m:.4f} m, left "
               f"{report.turn_left_deg:.2f}°, right {report.turn_right_deg:.2f}°")
         assert report.forward_status == "moved"
@@ -152,6 +161,21 @@ class ReturnsTuple(FakeRobot):
         return (0.0, 0.0, 0.0)
 
 
+class Restless(FakeRobot):
+    """Each reset shows the world differently: not a deterministic simulator."""
+
+    resets = 0
+
+    def reset(self) -> Pose:
+        self.resets += 1
+        return super().reset()
+
+    def observe(self) -> Views:
+        views = super().observe()
+        front = views.views[0].model_copy(update={"free": [(float(self.resets), 0.0)]})
+        return views.model_copy(update={"views": [front, *views.views[1:]]})
+
+
 class NoClose:
     step_m = 1.0
 
@@ -170,6 +194,7 @@ class NoClose:
     (StopMoves(), "stop-does-not-move"),
     (NoEpisodeEnd(), "no-motion-after-stop"),
     (ReturnsTuple(), "reset-returns-pose"),
+    (Restless(), "same-reset-same-observation"),
     (NoClose(), "implements-robot-protocol"),
 ])
 def test_broken_robots_fail_naming_the_rule(robot, rule) -> None:
@@ -181,3 +206,46 @@ def test_broken_robots_fail_naming_the_rule(robot, rule) -> None:
 
 def test_the_ideal_fake_passes() -> None:
     assert check_robot(FakeRobot()).forward_m == pytest.approx(1.0)
+
+
+def test_a_real_base_may_skip_the_determinism_check() -> None:
+    assert check_robot(Restless(), deterministic=False).forward_status == "moved"
+
+
+def test_the_parts_run_alone() -> None:
+    tol = Tolerances(distance=0.1, origin=0.1, angle=math.radians(3))
+    robot = ClockwiseTurns()
+    check_reset(robot, tol)
+    assert len(check_observe(robot, tol).views) == 4
+    with pytest.raises(RobotCheckError, match="turn-is-90-degrees"):
+        check_turns(robot, tol)
+
+
+class GridBot(RobotBase):
+    """A robot on RobotBase: only the four actions' logic, no close or context boilerplate."""
+
+    def __init__(self) -> None:
+        super().__init__(step_m=1.0)
+        self.inner = FakeRobot()
+        self.released = 0
+
+    def reset(self) -> Pose:
+        return self.inner.reset()
+
+    def pose(self) -> Pose:
+        return self.inner.pose()
+
+    def observe(self) -> Views:
+        return self.inner.observe()
+
+    def execute(self, action: Action) -> ActionOutcome:
+        return self.inner.execute(action)
+
+    def _shutdown(self) -> None:
+        self.released += 1
+
+
+def test_a_robot_on_robotbase_passes_and_closes_once() -> None:
+    robot = GridBot()
+    check_robot(robot)
+    assert robot.closed and robot.released == 1

@@ -340,7 +340,8 @@ def test_conformance_check_passes(server) -> None:
             return views
 
     robot.view_source = Recording()
-    report = checker.check_robot(robot, distance_tolerance=0.01, angle_tolerance_deg=1.0)
+    report = checker.check_robot(robot, distance_tolerance=0.01, angle_tolerance_deg=1.0,
+                                 deterministic=False)  # a real base is not back at its start
     print(f"\nrosbridge check: forward {report.forward_m:.4f} m, left "
           f"{report.turn_left_deg:.2f}°, right {report.turn_right_deg:.2f}°, "
           f"{report.view_turns} view turns")

@@ -101,6 +101,10 @@ class MapExecutor:
         self._evidence = {}
         self._looks = 0
 
+    def map_view(self) -> GeoTopoMap:
+        """The GeoTopoMap, read by the Master for step records and the episode's map."""
+        return self.map
+
     # -- mapping ---------------------------------------------------------------------------
 
     def update_map(self, pose: Pose, description: SceneDescription, t: int) -> None:

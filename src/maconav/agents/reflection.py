@@ -20,6 +20,9 @@ Global reflection reviews H at the end of an episode:
 ...                   pose=Pose(x=0, y=0, theta=0))
 >>> RuleBasedLocalReflector().post_check(p, o, t=0).flagged
 True
+>>> RuleBasedLocalReflector().pre_check(p, SceneDescription(pose=o.pose, summary=""), None,
+...                                     risk=lambda features: None, t=0).veto
+False
 """
 
 from __future__ import annotations
@@ -30,10 +33,12 @@ from collections.abc import Sequence
 
 from pydantic import Field
 
+from maconav.agents.protocols import RiskSource
 from maconav.types import (
     Action,
     ActionOutcome,
     ActionProposal,
+    Assessment,
     Direction,
     Experience,
     Model,
@@ -41,6 +46,7 @@ from maconav.types import (
     Pose,
     ReflectionEvent,
     RiskAlert,
+    RiskPrice,
     SceneDescription,
     StepRecord,
     Subtask,
@@ -99,28 +105,74 @@ def cell_features(cell: tuple[float, float], description: SceneDescription,
 
 
 class RuleBasedLocalReflector:
-    """Consistency checks between the proposal, the description, memory and the outcome."""
+    """Consistency checks between the proposal, the description, memory and the outcome.
+
+    It also owns proactive risk: each floor cue in view is matched against stored
+    failures whenever its features change (a far "glare ahead" becomes "glare ahead,
+    doorway" up close), and a proposed MoveForward's situation F_t is matched before it
+    executes. ``step`` is δ, the lattice step in metres.
+    """
+
+    def __init__(self, step: float = 1.0) -> None:
+        self.step = step
+        self._assessed: set[tuple[tuple[int, int], str]] = set()
+
+    def reset(self) -> None:
+        self._assessed = set()
+
+    def assess(self, description: SceneDescription, risk: RiskSource, t: int) -> Assessment:
+        """Price every cued cell whose features resemble stored failures (a cost for the
+        executor, not a ban); each situation is matched once per episode."""
+        found = Assessment()
+        for cue in description.cues:
+            cell = (round(cue.x / self.step), round(cue.y / self.step))
+            features = cell_features((cue.x, cue.y), description, self.step)
+            if (cell, features) in self._assessed:
+                continue
+            self._assessed.add((cell, features))
+            alert = _retrieval(risk, features, t, None, (cue.x, cue.y), found)
+            if alert is not None:
+                found.prices.append(RiskPrice(x=cue.x, y=cue.y, probability=alert.probability))
+        return found
 
     def pre_check(
         self,
         proposal: ActionProposal,
         description: SceneDescription,
         subtask: Subtask,
-        risk: RiskAlert | None,
+        risk: RiskSource,
         t: int,
-    ) -> ReflectionEvent:
+    ) -> Assessment:
+        """Veto a MoveForward into a direction reported blocked, or one whose situation
+        resembles a stored failure (unless the executor accepted that risk); a memory veto
+        also prices the cell ahead."""
+        found = Assessment()
+        features = None if proposal.risk_accepted else \
+            situation(proposal, description, self.step)
+        alert = None if features is None else \
+            _retrieval(risk, features, t, proposal.action, None, found)
         if (proposal.action is Action.MOVE_FORWARD and proposal.expected is OutcomeStatus.MOVED
                 and not description.traversable.get(Direction.FRONT, True)):
-            return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
-                                   detail="MoveForward into a direction reported as blocked")
-        if risk is not None and proposal.action is Action.MOVE_FORWARD \
-                and not proposal.risk_accepted:
-            return ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
-                                   detail=f"risk {risk.similarity:.2f} ({risk.experience_id}): "
-                                          f"{risk.advice}", experience_id=risk.experience_id,
-                                   similarity=risk.similarity)
-        return ReflectionEvent(t=t, kind="pre_check", flagged=False, action=proposal.action,
-                               detail="consistent with the description")
+            check = ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
+                                    detail="MoveForward into a direction reported as blocked")
+        elif alert is not None:
+            check = ReflectionEvent(t=t, kind="pre_check", flagged=True, action=proposal.action,
+                                    detail=f"risk {alert.similarity:.2f} "
+                                           f"({alert.experience_id}): {alert.advice}",
+                                    experience_id=alert.experience_id,
+                                    similarity=alert.similarity)
+            x, y = ahead_of(description.pose, self.step)
+            found.prices.append(RiskPrice(x=x, y=y, probability=alert.probability))
+        else:
+            check = ReflectionEvent(t=t, kind="pre_check", flagged=False,
+                                    action=proposal.action,
+                                    detail="consistent with the description")
+        found.events.append(check)
+        if check.flagged:
+            found.veto = True
+            found.events.append(ReflectionEvent(t=t, kind="veto", flagged=True,
+                                                action=proposal.action, detail=check.detail))
+        return found
 
     def post_check(self, proposal: ActionProposal, outcome: ActionOutcome,
                    t: int) -> ReflectionEvent:
@@ -129,6 +181,20 @@ class RuleBasedLocalReflector:
                   if flagged else f"{outcome.status.value} as expected")
         return ReflectionEvent(t=t, kind="post_check", flagged=flagged, action=proposal.action,
                                detail=detail)
+
+
+def _retrieval(risk: RiskSource, features: str, t: int, action: Action | None,
+               at: tuple[float, float] | None, found: Assessment) -> RiskAlert | None:
+    """A risk query; a retrieval that clears τ_risk is logged in ``found`` and returned."""
+    alert = risk(features)
+    if alert is None or not alert.cleared:
+        return None
+    found.events.append(ReflectionEvent(
+        t=t, kind="retrieval", flagged=True, action=action, features=features, at=at,
+        experience_id=alert.experience_id, similarity=alert.similarity, cause=alert.cause,
+        detail=f"{features!r} ~ {alert.experience_id} ({alert.similarity:.2f}): "
+               f"{alert.advice}"))
+    return alert
 
 
 class Segment(Model):

@@ -187,7 +187,7 @@ class Ablation:
             observer=self._observer(step),
             executor=self._executor(config, step),
             memory=memory,
-            local=RuleBasedLocalReflector() if on.local_reflection else None,
+            local=RuleBasedLocalReflector(step=step) if on.local_reflection else None,
             global_reflector=self._global(),
             config=master_config,
         )

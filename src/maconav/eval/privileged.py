@@ -25,7 +25,14 @@ from minigrid.utils.baby_ai_bot import BabyAIBot
 from maconav.agents.baselines.base import EpisodeLog
 from maconav.robots.base import Robot
 from maconav.robots.minigrid import MiniGridRobot, OrderedInstr
-from maconav.types import Action, EpisodeRecord, OutcomeStatus, SceneDescription, TraceEvent
+from maconav.types import (
+    Action,
+    EpisodeRecord,
+    OutcomeStatus,
+    Phase,
+    SceneDescription,
+    TraceEvent,
+)
 
 
 class PrivilegedError(RuntimeError):
@@ -79,10 +86,10 @@ class BabyAIBotNavigator:
             try:
                 suggested = bot.replan(taken)
             except AssertionError:  # the bot's own planner found no way (glass, noise)
-                return log.finish("FAILED", "the BabyAI bot's planner found no path")
+                return log.finish(Phase.FAILED, "the BabyAI bot's planner found no path")
             action = ours.get(suggested)
             if action is None:  # it would move a blocker out of the way: not ours to do
-                return log.finish("FAILED", f"the bot wants {actions(suggested).name}, which "
+                return log.finish(Phase.FAILED, f"the bot wants {actions(suggested).name}, which "
                                             f"the go-to action space does not have")
             pose = robot.pose()
             outcome = log.timed(partial(robot.execute, action))
@@ -92,5 +99,5 @@ class BabyAIBotNavigator:
             # to open it, so it is told what was really done
             taken = None if suggested == actions.toggle else suggested
             if outcome.status in (OutcomeStatus.STOPPED, OutcomeStatus.EPISODE_OVER):
-                return log.finish("DONE", "the bot said done")
-        return log.finish("FAILED", f"budget of {self.budget} actions spent")
+                return log.finish(Phase.DONE, "the bot said done")
+        return log.finish(Phase.FAILED, f"budget of {self.budget} actions spent")

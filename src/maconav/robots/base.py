@@ -7,7 +7,8 @@ adapter has any, lives on a separate judge object that agents never see.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from abc import ABC, abstractmethod
+from typing import Protocol, TypeVar, runtime_checkable
 
 from maconav.types import Action, ActionOutcome, Pose, Views
 
@@ -36,3 +37,65 @@ class Robot(Protocol):
     def __enter__(self) -> Robot: ...
 
     def __exit__(self, *exc: object) -> None: ...
+
+
+_R = TypeVar("_R", bound="RobotBase")
+
+
+class RobotBase(ABC):
+    """The Robot protocol's boilerplate: ``step_m``, an idempotent ``close()``, the context
+    manager. Subclasses implement ``reset``, ``pose``, ``observe``, ``execute`` and, if
+    they hold anything (a link, a simulator), ``_shutdown`` (called once, by the first
+    ``close()``; a real robot must be left stopped).
+
+    >>> class Still(RobotBase):
+    ...     def reset(self): return Pose(x=0, y=0, theta=0)
+    ...     def pose(self): return Pose(x=0, y=0, theta=0)
+    ...     def observe(self): raise RobotError("no camera")
+    ...     def execute(self, action): raise RobotError("no wheels")
+    >>> with Still(step_m=0.25) as robot:
+    ...     robot.closed
+    False
+    >>> robot.closed, isinstance(robot, Robot)
+    (True, True)
+    """
+
+    def __init__(self, step_m: float) -> None:
+        self.step_m = step_m
+        self._closed = False
+
+    @abstractmethod
+    def reset(self) -> Pose:
+        """Start an episode; the present pose becomes the odometry origin (0, 0, 0)."""
+
+    @abstractmethod
+    def pose(self) -> Pose:
+        """The odometry pose now."""
+
+    @abstractmethod
+    def observe(self) -> Views:
+        """Four cardinal views captured in place (no navigation step consumed)."""
+
+    @abstractmethod
+    def execute(self, action: Action) -> ActionOutcome:
+        """Do one discrete action and say what happened."""
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Release the robot; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._shutdown()
+
+    def _shutdown(self) -> None:
+        """What the first ``close()`` releases; nothing by default."""
+
+    def __enter__(self: _R) -> _R:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -12,7 +12,7 @@ import functools
 import weakref
 from typing import Any
 
-from maconav.robots.base import RobotError
+from maconav.robots.base import RobotBase, RobotError
 from maconav.robots.motion import ClosedLoopDriver, wrap_angle
 from maconav.types import Action, ActionOutcome, OutcomeStatus, Pose, Views
 
@@ -27,7 +27,7 @@ def _close_at_exit(ref: weakref.ref[DrivenRobot]) -> None:
         robot.close()
 
 
-class DrivenRobot:
+class DrivenRobot(RobotBase):
     """Reset, sense and act through ``client`` and ``driver``; subclasses open the link.
 
     ``client`` is the link: a :class:`~maconav.robots.motion.MotionBase` that also has
@@ -42,13 +42,12 @@ class DrivenRobot:
 
     def __init__(self, client: Any, driver: ClosedLoopDriver, step_m: float,
                  view_source: Any | None) -> None:
+        super().__init__(step_m)
         self.client = client
         self.driver = driver
-        self.step_m = step_m
         self.view_source = view_source
         self._reset = False
         self._over = False
-        self._closed = False
         #: view turns spent by ``rotate_for_view`` (camera captures)
         self.view_turns = 0
         self._atexit = functools.partial(_close_at_exit, weakref.ref(self))
@@ -105,22 +104,13 @@ class DrivenRobot:
         self._turn(direction)
         self.view_turns += 1
 
-    def close(self) -> None:
-        """Always leaves the base stopped (best effort if the link is gone). Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
+    def _shutdown(self) -> None:
+        """Always leaves the base stopped (best effort if the link is gone)."""
         atexit.unregister(self._atexit)
         try:
             self._stop_link()
         finally:
             self.client.close()
-
-    def __enter__(self) -> DrivenRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     @property
     def heading_error_rad(self) -> float:

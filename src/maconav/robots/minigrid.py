@@ -38,7 +38,7 @@ from minigrid.envs.babyai.core.verifier import (
 )
 from minigrid.minigrid_env import MiniGridEnv
 
-from maconav.robots.base import RobotError
+from maconav.robots.base import RobotBase, RobotError
 from maconav.robots.perception import PerceptionNoise, default_percept
 from maconav.tasks.judge import JudgeReport, KeyPoint, OrderedProgress
 from maconav.types import (
@@ -199,7 +199,7 @@ class MiniGridJudge:
         )
 
 
-class MiniGridRobot:
+class MiniGridRobot(RobotBase):
     """The Robot protocol over a MiniGrid environment (BabyAI levels or our own)."""
 
     def __init__(
@@ -211,10 +211,10 @@ class MiniGridRobot:
         stop_required: bool = True,
         noise: PerceptionNoise | None = None,
     ) -> None:
+        super().__init__(cell_size)
         self.env = env
         self.noise = noise
         self.seed = seed
-        self.step_m = cell_size
         self.include_rgb = include_rgb
         self.stop_required = stop_required
         self._judge: MiniGridJudge | None = None
@@ -341,11 +341,5 @@ class MiniGridRobot:
         _, _, terminated, _, _ = self.env.step(env_action)
         self.judge.after_env_step("success" if terminated else "continue")
 
-    def close(self) -> None:
+    def _shutdown(self) -> None:
         self.env.close()
-
-    def __enter__(self) -> MiniGridRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

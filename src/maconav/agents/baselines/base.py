@@ -14,7 +14,7 @@ baseline's loop is only its own logic:
 >>> d = SceneDescription(pose=Pose(x=0, y=0, theta=0), summary="nothing")
 >>> log.step(d, Action.STOP, "done", ActionOutcome(action=Action.STOP,
 ...          status=OutcomeStatus.STOPPED, pose=d.pose), agent="policy")
->>> record = log.finish("DONE", "stopped")
+>>> record = log.finish(Phase.DONE, "stopped")
 >>> record.num_actions, record.trace[0].agent
 (1, 'policy')
 """
@@ -33,6 +33,7 @@ from maconav.types import (
     CallRecord,
     EpisodeRecord,
     MapStats,
+    Phase,
     Plan,
     SceneDescription,
     StepRecord,
@@ -67,7 +68,7 @@ class EpisodeLog:
         self.wall_env_s = 0.0
         self._started = time.perf_counter()
 
-    def event(self, phase: str, next_phase: str, agent: str, summary: str) -> None:
+    def event(self, phase: Phase, next_phase: Phase, agent: str, summary: str) -> None:
         event = TraceEvent(t=len(self.steps), phase=phase, next_phase=next_phase,
                            agent=agent, summary=summary)
         self.trace.append(event)
@@ -94,20 +95,20 @@ class EpisodeLog:
             t=len(self.steps), pose=observation.pose, subtask=None, action=action,
             reason=reason, outcome=outcome, observation=observation,
             map=map_.stats() if map_ is not None else _NO_MAP))
-        self.trace.append(TraceEvent(t=len(self.steps) - 1, phase="ACTION",
-                                     next_phase="ACTION", agent=agent,
+        self.trace.append(TraceEvent(t=len(self.steps) - 1, phase=Phase.ACTION,
+                                     next_phase=Phase.ACTION, agent=agent,
                                      summary=f"{action.value} → {outcome.status.value}: "
                                              f"{reason}"))
         if self.on_event is not None:
             self.on_event(self.trace[-1])
 
-    def finish(self, final_phase: str, reason: str, usage: Usage | None = None
+    def finish(self, final_phase: Phase, reason: str, usage: Usage | None = None
                ) -> EpisodeRecord:
         total = time.perf_counter() - self._started
         usage = usage or Usage()
         return EpisodeRecord(
             instruction=self.instruction, plan=self.plan, steps=self.steps, trace=self.trace,
-            final_phase=final_phase, reason=reason, subtasks_done=[],
+            final_phase=final_phase.value, reason=reason, subtasks_done=[],
             view_turns=self.view_turns, usage=usage, calls=self.calls,
             wall_env_s=self.wall_env_s, wall_agents_s=max(total - self.wall_env_s, 0.0),
             wall_llm_s=usage.latency_s)

@@ -42,6 +42,7 @@ from maconav.types import (
     Landmark,
     LandmarkSpec,
     OutcomeStatus,
+    Phase,
     Plan,
     Pose,
     SceneDescription,
@@ -221,13 +222,13 @@ class Baseline(ABC):
         log.plan = self.targets.plan if self.targets.subtasks else None
         phase, reason = self._loop(robot, log)
         ledger.step = len(log.steps)
-        log.event("ACTION", phase, self.role, reason)
+        log.event(Phase.ACTION, phase, self.role, reason)
         log.calls = ledger.records[first:]
         return log.finish(phase, reason, ledger.totals(log.calls))
 
-    def _loop(self, robot: Robot, log: EpisodeLog) -> tuple[str, str]:
+    def _loop(self, robot: Robot, log: EpisodeLog) -> tuple[Phase, str]:
         if not self.targets.subtasks:
-            return "FAILED", "no navigable clause in the instruction"
+            return Phase.FAILED, "no navigable clause in the instruction"
         self.reset(robot.pose())
         budget = self.budget.max_steps_base + self.budget.max_steps_per_subtask * len(
             self.targets.subtasks)
@@ -242,11 +243,11 @@ class Baseline(ABC):
             self.after(move, outcome)
             if move.action is Action.STOP:
                 if move.done:
-                    return "DONE", move.reason
-                return "FAILED", f"stopped without finishing: {move.reason}"
+                    return Phase.DONE, move.reason
+                return Phase.FAILED, f"stopped without finishing: {move.reason}"
             if outcome.status is OutcomeStatus.EPISODE_OVER:
-                return "FAILED", "the robot reported the episode over"
-        return "FAILED", f"step budget of {budget} actions used up"
+                return Phase.FAILED, "the robot reported the episode over"
+        return Phase.FAILED, f"step budget of {budget} actions used up"
 
 
 # --------------------------------------------------------------------------- the map
@@ -456,4 +457,4 @@ class MapBaseline(Baseline):
 
     def decided(self, log: EpisodeLog, answer: BaseModel, agent: str) -> None:
         """Trace a plan decision: the answer as JSON, and who gave it."""
-        log.event("PLANNING", "ACTION", agent, answer.model_dump_json())
+        log.event(Phase.PLANNING, Phase.ACTION, agent, answer.model_dump_json())

@@ -127,6 +127,9 @@ class LLMExecutor:
     def map(self) -> GeoTopoMap:
         return self.fallback.map
 
+    def map_view(self) -> GeoTopoMap:
+        return self.fallback.map
+
     def _reset_state(self) -> None:
         self._alerts: dict[int, str] = {}
         self._seen = 0  # history entries already scanned for risk retrievals
