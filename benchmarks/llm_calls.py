@@ -17,7 +17,7 @@ from typing import Any
 
 from maconav.agents.llm import LLM_ROLES, MirrorBackend, Schedule, install_llm_agents
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.tasks.judge import JudgeReport

@@ -18,7 +18,7 @@ import time
 from typing import Any
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.tasks.suites import get_suite
 
 

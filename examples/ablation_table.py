@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from maconav.config import RunConfig
-from maconav.eval.ablate import moved_beyond, run_ablations
+from maconav.eval.ablation_tables import moved_beyond, run_ablations
 from maconav.eval.metrics import format_table
 from maconav.eval.report import write_report
 

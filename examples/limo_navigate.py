@@ -21,7 +21,7 @@ import contextlib
 import sys
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.robots.base import RobotError
 from maconav.robots.limo import LimoEmulator, LimoSerialRobot, SyntheticViewSource, demo_world
 

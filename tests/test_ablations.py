@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from maconav.agents.direct import (
+from maconav.agents.stand_ins import (
     FrontCameraObserver,
     GreedyExecutor,
     LocalMapExecutor,
@@ -18,11 +18,11 @@ from maconav.agents.direct import (
     ReactiveExecutor,
     UnorderedPlanner,
 )
-from maconav.agents.execution import MapExecutor
+from maconav.agents.executor import MapExecutor
 from maconav.cli import main
 from maconav.config import RunConfig
-from maconav.eval.ablate import expand_rows, moved_beyond, run_ablations
-from maconav.eval.ablations import ABLATIONS, TABLES, AblationNotApplicable, get_ablation, table
+from maconav.eval.ablation_tables import expand_rows, moved_beyond, run_ablations
+from maconav.eval.ablation_rows import ABLATIONS, TABLES, AblationNotApplicable, get_ablation, table
 from maconav.eval.metrics import EpisodeMetrics
 from maconav.eval.report import failure_kind, read_run, write_report
 from maconav.eval.stats import bootstrap_intervals, separated

@@ -90,8 +90,8 @@ def violations(source: str, module: str, is_package: bool = False) -> list[str]:
 def test_the_guarded_modules_exist() -> None:
     names = [module_name(p) for p in guarded_modules()]
     assert "maconav.master" in names and "maconav.map" in names
-    assert {"maconav.agents", "maconav.agents.execution", "maconav.agents.planning",
-            "maconav.agents.observation", "maconav.agents.reflection",
+    assert {"maconav.agents", "maconav.agents.executor", "maconav.agents.planner",
+            "maconav.agents.observer", "maconav.agents.reflection",
             "maconav.agents.memory", "maconav.agents.protocols"} <= set(names)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from maconav.agents.execution import MapExecutor, probe_cost
+from maconav.agents.executor import MapExecutor, probe_cost
 from maconav.types import (
     Action,
     Landmark,

@@ -20,6 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import maconav.experience as experience_module
+import maconav.experience.encoders as encoders_module
 from maconav.agents.memory import MemoryAgent
 from maconav.experience import (
     BankCorruptError,
@@ -81,7 +82,7 @@ def test_hashing_encoder_does_not_depend_on_python_hash_seed() -> None:
 
 
 def test_default_encoder_falls_back_to_hashing(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(experience_module.importlib.util, "find_spec", lambda name: None)
+    monkeypatch.setattr(encoders_module.importlib.util, "find_spec", lambda name: None)
     encoder = default_encoder()
     assert isinstance(encoder, HashingEncoder) and encoder.dim == 256
 
@@ -90,8 +91,8 @@ def test_default_encoder_prefers_sentence_transformers(monkeypatch: pytest.Monke
     class Stub:
         name, dim = "stub", 384
 
-    monkeypatch.setattr(experience_module.importlib.util, "find_spec", lambda name: object())
-    monkeypatch.setattr(experience_module, "SentenceTransformerEncoder", Stub)
+    monkeypatch.setattr(encoders_module.importlib.util, "find_spec", lambda name: object())
+    monkeypatch.setattr(encoders_module, "SentenceTransformerEncoder", Stub)
     assert isinstance(default_encoder(), Stub)
 
 
@@ -181,7 +182,7 @@ def test_duplicates_are_merged_and_counted(caplog: pytest.LogCaptureFixture) -> 
     # identical content under another id (and another trajectory): merged into e0
     other = first.model_copy(update={"id": "x", "trajectory": [(1.0, 2.0, "MoveForward")]})
     assert bank.add(other) == "e0"
-    with caplog.at_level(logging.WARNING, logger="maconav.experience"):
+    with caplog.at_level(logging.WARNING, logger="maconav.experience.bank"):
         assert bank.add(make(0, cause="something else")) == "e0"  # same id: merged too
     assert "different content" in caplog.text
     assert bank.get("e0").cause == "transparent obstacle" and "x" not in bank

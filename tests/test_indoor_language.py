@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from maconav.agents.execution import MapExecutor
-from maconav.agents.planning import RuleBasedPlanner, parse_object
+from maconav.agents.executor import MapExecutor
+from maconav.agents.planner import RuleBasedPlanner, parse_object
 from maconav.agents.relations import Surroundings, relation_holds
 from maconav.phrases import parse_object_phrase
 from maconav.scenes.generators import generate_episode

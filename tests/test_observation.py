@@ -1,4 +1,4 @@
-"""Tests for maconav.agents.observation.SemanticObserver.
+"""Tests for maconav.agents.observer.SemanticObserver.
 
 Hand-made Views check the frame conversion, traversability, salience and the
 target; a real MiniGridRobot view checks the conversion end to end against the
@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from maconav.agents.observation import SemanticObserver
+from maconav.agents.observer import SemanticObserver
 from maconav.agents.protocols import Observer
 from maconav.tasks.suites import get_suite
 from maconav.types import (

@@ -1,4 +1,4 @@
-"""Tests for maconav.agents.planning: the rule-based planner.
+"""Tests for maconav.agents.planner: the rule-based planner.
 
 Decomposition is checked against the simulator's own instruction trees: every
 BabyAI mission (and every ChainLevel mission) is parsed from its surface text
@@ -22,7 +22,7 @@ import minigrid  # noqa: F401  (registers the BabyAI environments)
 import pytest
 from minigrid.envs.babyai.core.levelgen import LevelGen
 
-from maconav.agents.planning import InstructionError, RuleBasedPlanner
+from maconav.agents.planner import InstructionError, RuleBasedPlanner
 from maconav.robots.minigrid import goto_groups
 from maconav.tasks.levels import PATTERNS, ChainLevel
 from maconav.types import (

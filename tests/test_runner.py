@@ -173,7 +173,7 @@ def test_a_corrupt_manifest_is_a_run_error(run_copy) -> None:
 
 
 def test_bad_names_fail_before_anything_is_written(tmp_path) -> None:
-    from maconav.eval.ablations import UnknownAblationError
+    from maconav.eval.ablation_rows import UnknownAblationError
     from maconav.tasks.suites import UnknownSuiteError
 
     with pytest.raises(UnknownSuiteError):

@@ -8,7 +8,7 @@ import pytest
 
 from maconav.cli import main
 from maconav.config import RunConfig
-from maconav.eval.ablations import ABLATIONS, get_ablation
+from maconav.eval.ablation_rows import ABLATIONS, get_ablation
 from maconav.eval.runner import run_episode
 from maconav.eval.transfer import transfer
 from maconav.experience import BankFrozenError, ExperienceBank, HashingEncoder

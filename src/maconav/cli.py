@@ -23,8 +23,14 @@ from pathlib import Path
 from typing import Any, get_args
 
 from maconav.config import ConfigError, RunConfig, StructuredMode, load_config
-from maconav.eval.ablate import expand_rows, moved_beyond, run_ablations
-from maconav.eval.ablations import ABLATIONS, TABLES, AblationNotApplicable, UnknownAblationError
+from maconav.eval.ablation_rows import (
+    ABLATIONS,
+    TABLES,
+    AblationNotApplicable,
+    UnknownAblationError,
+)
+from maconav.eval.ablation_tables import expand_rows, moved_beyond, run_ablations
+from maconav.eval.custom_agents import AgentsError
 from maconav.eval.metrics import format_table
 from maconav.eval.runner import (
     RunError,
@@ -84,6 +90,10 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--config", help="TOML run configuration (see docs/configuration.md)")
     common.add_argument("--out", type=Path, help="run directory (default runs/<run id>)")
     common.add_argument("--ablation", help=f"one of: {', '.join(sorted(ABLATIONS))}")
+    common.add_argument("--agents", metavar="MODULE:CALLABLE",
+                        help="your own agents: the callable takes the run config and returns "
+                             "a mapping role → agent (planner, observer, executor, memory, "
+                             "local_reflector, global_reflector); other roles keep the stack")
     llm = common.add_argument_group("LLM backends (default: rule-based agents, no model)")
     llm.add_argument("--llm", metavar="BASE_URL",
                      help="an OpenAI-compatible /v1 root for every LLM role ('mirror': no "
@@ -179,6 +189,8 @@ def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
     overrides: dict[str, Any] = {k: v for k, v in flags.items() if v is not None}
     if args.ablation is not None:
         overrides["ablation"] = args.ablation
+    if args.agents is not None:
+        overrides["agents"] = args.agents
     llm = {key: value for key, value in (
         ("base_url", args.llm), ("model", args.model),
         ("structured_mode", args.structured_mode), ("timeout", args.llm_timeout),
@@ -434,7 +446,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
-            RunError, BankError, LLMError, RobotError, AblationNotApplicable) as exc:
+            RunError, BankError, LLMError, RobotError, AblationNotApplicable,
+            AgentsError) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

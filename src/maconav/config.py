@@ -111,6 +111,10 @@ class RunConfig(Model):
     bank: Path | None = Field(
         default=None, description="a stored experience bank every episode reads, frozen "
                                   "(none: each episode starts with an empty bank)")
+    agents: str | None = Field(
+        default=None, description="MODULE:CALLABLE: your own agents; the callable takes "
+                                  "this config and returns role → agent (roles left out keep "
+                                  "the configured stack)")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)

@@ -26,7 +26,7 @@ from maconav.agents.llm import (
 )
 from maconav.agents.reflection import RuleBasedGlobalReflector
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.llm.accounting import CallLedger
 
 

@@ -13,7 +13,7 @@ import pytest
 from maconav.agents.baselines import coela, common, mapgpt, navgpt
 from maconav.agents.baselines.common import Goal, MapMemory, Targets
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.map import CellStatus, GeoTopoMap
 from maconav.types import Action, Direction, Landmark, Pose, SceneDescription
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.master import Phase
 from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource, demo_world
 from maconav.types import Action

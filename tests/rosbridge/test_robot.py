@@ -369,7 +369,7 @@ def test_a_box_in_the_world_blocks_the_step() -> None:
 def test_chain_episode_over_rosbridge() -> None:
     """The rule-based stack drives RosbridgeRobot unchanged (synthetic views)."""
     from maconav.config import RunConfig
-    from maconav.eval.ablations import get_ablation
+    from maconav.eval.ablation_rows import get_ablation
     from maconav.master import Phase
     from maconav.robots.limo.emulator import SyntheticViewSource, demo_world
 

@@ -15,7 +15,7 @@ MODULES = [
     "maconav.scenes.render", "maconav.scenes.generators", "maconav.scenes.generators.office",
     "maconav.scenes.generators.lab", "maconav.scenes.generators.home",
     "maconav.scenes.generators.gym", "maconav.vocabulary", "maconav.phrases",
-    "maconav.agents.planning", "maconav.agents.observation",
+    "maconav.agents.planner", "maconav.agents.observer",
 ]
 
 

@@ -1,9 +1,9 @@
 """The four sub-agents and local reflection: protocols and rule-based implementations."""
 
-from maconav.agents.execution import MapExecutor
+from maconav.agents.executor import MapExecutor
 from maconav.agents.memory import MemoryAgent
-from maconav.agents.observation import SemanticObserver
-from maconav.agents.planning import InstructionError, RuleBasedPlanner
+from maconav.agents.observer import SemanticObserver
+from maconav.agents.planner import InstructionError, RuleBasedPlanner
 from maconav.agents.protocols import (
     Executor,
     GlobalReflector,

@@ -5,10 +5,11 @@ line naming the role and the member, when an agent lacks a required member, has 
 that is not a method, or has a method the Master cannot call with the protocol's
 arguments. Optional hooks (e.g. ``Executor.alternative``) are checked when present.
 
->>> check_agents({"executor": object()})
-Traceback (most recent call last):
-...
-maconav.agents.conformance.AgentCheckError: executor (object): missing reset(pose) of the Executor protocol
+>>> try:
+...     check_agents({"executor": object()})
+... except AgentCheckError as exc:
+...     print(exc)
+executor (object): missing reset(pose) of the Executor protocol
 """
 
 from __future__ import annotations

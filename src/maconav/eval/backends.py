@@ -24,7 +24,7 @@ from typing import Any, Literal, Protocol
 
 from maconav.config import RunConfig
 from maconav.eval import runner
-from maconav.eval.ablations import get_ablation
+from maconav.eval.ablation_rows import get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.runner import EpisodeFailure, EpisodeOutput, RunError, episode_output
 from maconav.tasks.suites import get_suite

@@ -25,7 +25,7 @@ import networkx
 import numpy as np
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import ABLATIONS
+from maconav.eval.ablation_rows import ABLATIONS
 from maconav.eval.metrics import SuiteMetrics, suite_metrics
 from maconav.eval.runner import EpisodeFailure, EpisodeResult, RunError, RunManifest
 from maconav.eval.stats import METRICS, Interval, bootstrap_intervals

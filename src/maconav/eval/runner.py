@@ -29,7 +29,7 @@ from pathlib import Path
 from pydantic import Field
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import encoder, get_ablation
+from maconav.eval.ablation_rows import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
@@ -188,11 +188,11 @@ def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
                  on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
     """One episode of ``config.ablation``'s stack (LLM roles included) on any Robot, e.g.
     a real base: no suite, no judge, so no metrics; the record and the trace only."""
-    master = get_ablation(config.ablation).build(config, robot.step_m)
+    get_ablation(config.ablation).check_agents_option(config)
     runtime = llm_runtime(config.llm)
     try:
-        if runtime is not None:
-            runtime.install(master)
+        master = get_ablation(config.ablation).master_for(config, robot.step_m,
+                                                          runtime=runtime)
         robot.reset()
         return master.run_episode(robot, instruction, on_event=on_event)
     finally:
@@ -231,7 +231,8 @@ class RunWriter:
     """Owns a run directory: manifest, flushed episode lines, traces, summary."""
 
     def __init__(self, out: Path, config: RunConfig,
-                 llm_backends: dict[str, str] | None = None) -> None:
+                 llm_backends: dict[str, str] | None = None,
+                 custom: dict[str, str] | None = None) -> None:
         self.out = out
         self.config = config
         self.episodes_path = out / "episodes.jsonl"
@@ -250,7 +251,8 @@ class RunWriter:
                 run_id=out.name, created=datetime.now(timezone.utc).isoformat(), config=config,
                 seeds=get_suite(config.suite).seeds(config.episodes, config.seed_offset),
                 versions=_versions(), git_sha=_git_sha(),
-                backends={**get_ablation(config.ablation).backends, **(llm_backends or {})},
+                backends={**get_ablation(config.ablation).backends, **(llm_backends or {}),
+                          **(custom or {})},
             )
             manifest_path.write_text(manifest.model_dump_json(indent=2))
 
@@ -344,13 +346,14 @@ def run_suite(
     from maconav.eval.backends import check_parallel, make_backend
 
     check_parallel(config, workers, backend)  # fail fast, before any file is written
+    custom = get_ablation(config.ablation).check_agents_option(config)
     runtime = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
     parallel = workers > 1 or backend != "local"
     if parallel and on_event is not None:
         raise RunError("live trace events need --workers 1 and the local backend")
     runner = None
     try:
-        writer = RunWriter(out, config, runtime.describe() if runtime else None) \
+        writer = RunWriter(out, config, runtime.describe() if runtime else None, custom) \
             if out is not None else None
         done = writer.finished() if writer else {}
         todo = [i for i in range(config.episodes) if i not in done]

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import encoder
+from maconav.eval.ablation_rows import encoder, get_ablation
 from maconav.eval.metrics import suite_metrics
 from maconav.eval.runner import EpisodeResult, run_episode
 from maconav.experience import ExperienceBank
@@ -36,6 +36,7 @@ def transfer(
     """Run the protocol; returns ``{"warm": SuiteMetrics, "cold": SuiteMetrics, "bank_size"}``."""
     if warmup < 0 or test < 0:
         raise ValueError("warmup and test must be non-negative")
+    get_ablation(config.ablation).check_agents_option(config)
     enc = encoder(config.encoder)
     bank = ExperienceBank.open(bank_dir, enc) if bank_dir is not None else ExperienceBank(enc)
     phases: dict[str, list[EpisodeResult]] = {"warmup": [], "warm": [], "cold": []}

@@ -91,7 +91,7 @@ class RobotBase(ABC):
         self._closed = True
         self._shutdown()
 
-    def _shutdown(self) -> None:
+    def _shutdown(self) -> None:  # noqa: B027 - optional hook, deliberately a no-op
         """What the first ``close()`` releases; nothing by default."""
 
     def __enter__(self: _R) -> _R:

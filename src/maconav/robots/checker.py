@@ -231,7 +231,7 @@ def check_determinism(robot: Robot, first: Views) -> None:
 def _difference(a: Views, b: Views) -> str:
     if a.pose != b.pose:
         return f"pose {a.pose} vs {b.pose}"
-    for va, vb in zip(a.views, b.views):
+    for va, vb in zip(a.views, b.views, strict=False):
         for name in ("detections", "free", "rgb_png", "yaw"):
             if getattr(va, name) != getattr(vb, name):
                 return f"the {va.direction.value} view's {name}"

@@ -54,13 +54,13 @@ from typing import Any
 
 from maconav.robots.base import RobotError
 from maconav.robots.camera import CallbackFrames, CameraViewSource
-from maconav.robots.driven import DrivenRobot
 from maconav.robots.motion import (
     ClosedLoopDriver,
     DeadReckoning,
     OdometrySample,
     unwrap_angle,
 )
+from maconav.robots.real_base import DrivenRobot
 from maconav.types import Pose
 
 log = logging.getLogger(__name__)

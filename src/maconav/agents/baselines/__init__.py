@@ -1,7 +1,7 @@
 """Baselines the paper compares against, on MA-CoNav's observation and action interface.
 
 Each runs one episode as a :class:`~maconav.agents.baselines.base.Navigator`; the
-harness (``maconav.eval.ablations``, table ``baselines``) judges them like the Master.
+harness (``maconav.eval.ablation_rows``, table ``baselines``) judges them like the Master.
 """
 
 from maconav.agents.baselines.base import EpisodeLog, Navigator

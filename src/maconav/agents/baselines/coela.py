@@ -1,7 +1,7 @@
 """CoELA-style modular agent (Zhang et al., 2024): perception, memory, planning over an
 enumerated list of high-level plans, execution.
 
-- Perception: the shared :class:`~maconav.agents.observation.SemanticObserver`.
+- Perception: the shared :class:`~maconav.agents.observer.SemanticObserver`.
 - Memory: the semantic map (landmarks where they were seen, explored cells and
   frontiers: :class:`~maconav.agents.baselines.common.MapMemory`), the task progress
   (the targets reached so far, in order, as perception saw them) and the plans carried

@@ -2,7 +2,7 @@
 rule-based fall-back, and, for the two that keep a map, the semantic map, goals on it and
 walking there with the discrete actions.
 
-Every baseline perceives through :class:`~maconav.agents.observation.SemanticObserver`
+Every baseline perceives through :class:`~maconav.agents.observer.SemanticObserver`
 (the shared observation interface: four views in, a scene description out), acts with
 the four discrete actions, and books its model calls under its own role name. Without a
 backend the same loop runs on its rule brain alone.
@@ -26,8 +26,8 @@ from pydantic import BaseModel, Field
 from maconav.agents.baselines.base import EpisodeLog
 from maconav.agents.llm.asking import Asker, Check
 from maconav.agents.llm.schemas import Answer
-from maconav.agents.observation import SemanticObserver
-from maconav.agents.planning import front_point, split_instruction
+from maconav.agents.observer import SemanticObserver
+from maconav.agents.planner import front_point, split_instruction
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message

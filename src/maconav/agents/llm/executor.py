@@ -1,6 +1,6 @@
 """The LLM executor: a_t = π(s_current, D_t, M_t, H_t) with the model choosing where to go.
 
-A :class:`~maconav.agents.execution.MapExecutor` keeps the map and plans every
+A :class:`~maconav.agents.executor.MapExecutor` keeps the map and plans every
 path (over (vertex, heading) states, turns and risk penalties included). The
 model is shown the map summarised as vertex ids: the options (vertices next to
 a mapped target, the nearest frontiers), the landmarks on the map, the risk
@@ -24,12 +24,12 @@ from functools import lru_cache
 
 from pydantic import Field, create_model
 
-from maconav.agents.execution import MapExecutor
+from maconav.agents.executor import MapExecutor
 from maconav.agents.llm.asking import Asker
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
-from maconav.agents.planning import front_point
+from maconav.agents.planner import front_point
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message

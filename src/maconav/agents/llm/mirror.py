@@ -26,7 +26,7 @@ from maconav.agents.llm.executor import MoveAnswer
 from maconav.agents.llm.observer import SceneAnswer
 from maconav.agents.llm.planner import PlanAnswer, VerifyAnswer, instruction_words
 from maconav.agents.llm.reflection import CAUSES, ReviewAnswer
-from maconav.agents.planning import InstructionError, RuleBasedPlanner
+from maconav.agents.planner import InstructionError, RuleBasedPlanner
 from maconav.llm.testing import FunctionBackend
 from maconav.llm.types import ChatRequest
 

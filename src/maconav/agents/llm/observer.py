@@ -2,7 +2,7 @@
 
 Geometry stays the sensor's: free space, obstacles, passable cells, traversability
 and every landmark's position come from the rule-based
-:class:`~maconav.agents.observation.SemanticObserver`. The model sees those
+:class:`~maconav.agents.observer.SemanticObserver`. The model sees those
 landmarks as numbered detections (and, with ``vision=True``, the four camera
 images) and contributes the semantic part: which detection is the subtask's
 target, which others are relevant (salience), and the summary M_t. No landmark
@@ -26,7 +26,7 @@ from maconav.agents.llm.asking import Asker
 from maconav.agents.llm.prompts import bullets, landmark_text, load_prompt, point, subtask_text
 from maconav.agents.llm.schedule import Schedule, fingerprint
 from maconav.agents.llm.schemas import Answer, Short, one_of
-from maconav.agents.observation import SemanticObserver
+from maconav.agents.observer import SemanticObserver
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.images import encoded_image

@@ -44,7 +44,7 @@ from maconav.agents.llm.prompts import (
 )
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
-from maconav.agents.planning import COLOURS, RuleBasedPlanner, front_point
+from maconav.agents.planner import COLOURS, RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend

@@ -21,14 +21,14 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, TypedDict
 
-from maconav.agents.execution import MapExecutor
+from maconav.agents.executor import MapExecutor
 from maconav.agents.llm.executor import LLMExecutor
 from maconav.agents.llm.observer import LLMObserver
 from maconav.agents.llm.planner import LLMPlanner
 from maconav.agents.llm.reflection import LLMGlobalReflector
 from maconav.agents.llm.schedule import Schedule
-from maconav.agents.observation import SemanticObserver
-from maconav.agents.planning import RuleBasedPlanner
+from maconav.agents.observer import SemanticObserver
+from maconav.agents.planner import RuleBasedPlanner
 from maconav.agents.protocols import Executor, GlobalReflector, Observer, Planner
 from maconav.agents.reflection import RuleBasedGlobalReflector
 from maconav.llm.accounting import CallLedger

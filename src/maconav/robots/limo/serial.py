@@ -36,7 +36,6 @@ from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 from maconav.robots.base import RobotError
-from maconav.robots.driven import DrivenRobot
 from maconav.robots.limo.protocol import (
     BAUDRATE,
     FATAL_ERRORS,
@@ -54,6 +53,7 @@ from maconav.robots.limo.protocol import (
     encode,
 )
 from maconav.robots.motion import ClosedLoopDriver, DeadReckoning, OdometrySample
+from maconav.robots.real_base import DrivenRobot
 from maconav.types import Pose, Views
 
 log = logging.getLogger(__name__)

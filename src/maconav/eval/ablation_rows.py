@@ -1,7 +1,7 @@
 """The ablation registry: one named configuration of the agent stack per table row.
 
 Each row switches parts of the stack off and says which "simplest direct logic"
-replaces them (paper §4.3; the replacements are :mod:`maconav.agents.direct`). Rows
+replaces them (paper §4.3; the replacements are :mod:`maconav.agents.stand_ins`). Rows
 belong to the paper's tables: ``framework`` (Table "MA-CoNav core components"),
 ``planner``, ``executor``, ``memory`` (the component-level tables), ``reflection`` and
 ``models`` (which need LLM backends: with rule-based agents they are not applicable).
@@ -26,7 +26,9 @@ from maconav.agents import (
     SemanticObserver,
 )
 from maconav.agents.baselines.base import Navigator
-from maconav.agents.direct import (
+from maconav.agents.protocols import Executor, GlobalReflector, Observer, Planner
+from maconav.agents.reflection import RuleBasedGlobalReflector
+from maconav.agents.stand_ins import (
     FrontCameraObserver,
     GreedyExecutor,
     LocalMapExecutor,
@@ -34,9 +36,8 @@ from maconav.agents.direct import (
     ReactiveExecutor,
     UnorderedPlanner,
 )
-from maconav.agents.protocols import Executor, GlobalReflector, Observer, Planner
-from maconav.agents.reflection import RuleBasedGlobalReflector
 from maconav.config import LLMConfig, RunConfig
+from maconav.eval.custom_agents import AgentsError, custom_agents, install_agents
 from maconav.eval.llm_runtime import LLMRuntime
 from maconav.experience import Encoder, ExperienceBank, HashingEncoder, default_encoder
 from maconav.llm.types import Decoding
@@ -95,10 +96,28 @@ class Ablation:
         the runtime's LLM agents installed when there is one)."""
         if self.navigator is not None:
             return self.navigator(config, step, runtime)
+        return self.master_for(config, step, bank=bank, writable=writable, runtime=runtime)
+
+    def master_for(self, config: RunConfig, step: float, bank: ExperienceBank | None = None,
+                   writable: bool = True, runtime: LLMRuntime | None = None) -> Master:
+        """This row's Master with the run's LLM agents installed, then ``config.agents``'
+        own agents in the roles they name."""
         master = self.build(config, step, bank=bank, writable=writable)
         if runtime is not None:
             runtime.install(master)
+        install_agents(master, custom_agents(config))
         return master
+
+    def check_agents_option(self, config: RunConfig) -> dict[str, str]:
+        """Before the first episode: can this row take ``config.agents``? Role → the
+        agent's class name, for the run manifest ({} without custom agents)."""
+        if config.agents is None:
+            return {}
+        if self.navigator is not None:
+            raise AgentsError(f"--agents replaces roles of the Master; the baseline row "
+                              f"{self.name!r} has none")
+        return {role: f"{type(agent).__name__} (--agents {config.agents})"
+                for role, agent in custom_agents(config).items()}
 
     @property
     def backends(self) -> dict[str, str]:

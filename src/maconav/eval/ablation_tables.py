@@ -1,7 +1,7 @@
 """``maconav ablate``: the rows of the paper's ablation tables on one suite.
 
 Every row is a run of the same episodes (same suite, count and seeds) with one
-:mod:`~maconav.eval.ablations` configuration, in its own run directory
+:mod:`~maconav.eval.ablation_rows` configuration, in its own run directory
 ``<out>/<row>/`` (so each row resumes on its own). Each metric gets a 95% bootstrap
 interval across episodes, and each row says which metrics moved beyond the intervals
 of the ``full`` row. Models rows without LLM backends are reported as not applicable.
@@ -23,7 +23,7 @@ from functools import partial
 from pathlib import Path
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import (
+from maconav.eval.ablation_rows import (
     ABLATIONS,
     TABLES,
     AblationNotApplicable,
@@ -104,6 +104,8 @@ def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = Non
     """
     if warmup and out is None:
         raise ValueError("a warm-up bank is kept in the run directory: give out")
+    for name in rows:  # --agents on a baseline row fails before any row runs
+        ABLATIONS[name].check_agents_option(config.model_copy(update={"ablation": name}))
     table_rows = []
     for name in rows:
         ablation = ABLATIONS[name]

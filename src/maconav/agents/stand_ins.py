@@ -30,9 +30,9 @@ import hashlib
 import math
 from collections.abc import Sequence
 
-from maconav.agents.execution import MapExecutor
-from maconav.agents.observation import SemanticObserver
-from maconav.agents.planning import RuleBasedPlanner, front_point
+from maconav.agents.executor import MapExecutor
+from maconav.agents.observer import SemanticObserver
+from maconav.agents.planner import RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
 from maconav.map import HEADINGS, CellStatus, GeoTopoMap, turn_towards
 from maconav.types import (
