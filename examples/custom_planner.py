@@ -1,4 +1,4 @@
-"""Replace one agent with your own class and run a suite with it.
+"""Replace one agent with your own class and run a suite with it, through the harness.
 
 The planner below satisfies ``maconav.agents.Planner`` without inheriting from
 anything: it decomposes with the rule-based parser, but visits interchangeable
@@ -6,26 +6,24 @@ targets ("go to A and go to B") strictly in the order the instruction names
 them, and verifies with a stricter threshold. Swap in an LLM call, a learned
 model, or anything else with the same two methods.
 
-    python examples/custom_planner.py [suite] [episodes]
+``build`` is what ``--agents`` names: it takes the run config and returns the roles it
+replaces; every other role keeps the configured stack. The run gets everything a
+built-in stack gets (run directory, traces, resume, workers, report, compare):
+
+    python examples/custom_planner.py [suite] [episodes] [out]
+    cd examples && maconav eval --suite babyai-gotoseq --episodes 10 --agents custom_planner:build
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
-from maconav.agents import (
-    MapExecutor,
-    MemoryAgent,
-    Planner,
-    RuleBasedLocalReflector,
-    RuleBasedPlanner,
-    SemanticObserver,
-)
-from maconav.eval.metrics import episode_metrics, format_table, suite_metrics
-from maconav.master import Master
-from maconav.tasks.oracle import shortest_plan
-from maconav.tasks.suites import get_suite
+from maconav.agents import RuleBasedPlanner
+from maconav.config import RunConfig
+from maconav.eval.metrics import format_table
+from maconav.eval.runner import run_suite
 from maconav.types import Experience, Plan, SceneDescription, StepRecord, Subtask, Verification
 
 
@@ -45,22 +43,19 @@ class InOrderPlanner:
         return self.rules.verify(subtask, description, history)
 
 
-def main(suite_name: str = "babyai-gotoseq", episodes: int = 10) -> None:
-    planner = InOrderPlanner()
-    assert isinstance(planner, Planner)  # the protocol is runtime-checkable
-    suite = get_suite(suite_name)
-    results = []
-    for seed in suite.seeds(episodes):
-        master = Master(planner=planner, observer=SemanticObserver(), executor=MapExecutor(),
-                        memory=MemoryAgent(), local=RuleBasedLocalReflector())
-        with suite.make_robot(seed) as robot:
-            robot.reset()
-            robot.judge.oracle_actions = len(shortest_plan(robot.judge))
-            master.run_episode(robot, robot.env.mission)
-            results.append(episode_metrics(robot.judge.report()))
-    print(format_table({f"{suite_name} (in-order planner)": suite_metrics(results)}))
+def build(config: RunConfig) -> dict[str, object]:
+    """Role → agent for one episode (``--agents custom_planner:build``)."""
+    return {"planner": InOrderPlanner()}
+
+
+def main(suite: str = "babyai-gotoseq", episodes: int = 10, out: Path | None = None) -> None:
+    module = Path(__file__).stem  # importable by name: the script's folder is on sys.path
+    config = RunConfig(suite=suite, episodes=episodes, agents=f"{module}:build")
+    metrics, _ = run_suite(config, out=out)
+    print(format_table({f"{suite} (in-order planner)": metrics}))
 
 
 if __name__ == "__main__":
     main(sys.argv[1] if len(sys.argv) > 1 else "babyai-gotoseq",
-         int(sys.argv[2]) if len(sys.argv) > 2 else 10)
+         int(sys.argv[2]) if len(sys.argv) > 2 else 10,
+         Path(sys.argv[3]) if len(sys.argv) > 3 else None)

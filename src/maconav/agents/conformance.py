@@ -72,7 +72,7 @@ def _check_member(role: str, agent: Any, protocol: type, name: str, spec: Any,
         signature.bind(*arguments)
     except TypeError:
         raise AgentCheckError(
-            role, name, f"{who}: {name}{signature} cannot be called as "
+            role, name, f"{who}: {name}({', '.join(signature.parameters)}) cannot be called as "
                         f"{_call(name, spec)}, as the Master does") from None
 
 
