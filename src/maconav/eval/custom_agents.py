@@ -15,7 +15,7 @@ a missing member is one :class:`AgentsError` line.
 >>> try:
 ...     custom_agents(RunConfig(agents="maconav.agents.planner:RuleBasedPlanner"))
 ... except AgentsError as exc:
-...     print(str(exc)[:75])
+...     print(str(exc).split(", not")[0])
 --agents maconav.agents.planner:RuleBasedPlanner returned a RuleBasedPlanner
 """
 
