@@ -83,6 +83,15 @@ def test_workers_run_the_custom_agents_like_the_driver(tmp_path: Path) -> None:
     assert len((tmp_path / "two" / "episodes.jsonl").read_text().splitlines()) == 2
 
 
+def test_ray_tasks_run_the_custom_agents(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    config = RunConfig(suite="chain-3", episodes=2, agents=f"{FIXTURE}:wanderer",
+                       master={"max_steps_base": 8, "max_steps_per_subtask": 0})
+    run_suite(config, out=tmp_path / "one")
+    run_suite(config, out=tmp_path / "ray", workers=2, backend="ray")
+    assert compare_runs(tmp_path / "one", tmp_path / "ray") == []
+
+
 # --------------------------------------------------------------------------- check_agents
 
 

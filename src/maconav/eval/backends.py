@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import atexit
 import multiprocessing
+import os
+import sys
 import traceback
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -150,7 +152,11 @@ class RayBackend:
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                        "configure_logging": False}
             if address is None:
+                # a local instance's workers import what this process can (``--agents``
+                # modules in the current directory too); a cluster needs them installed
                 options["num_cpus"] = workers
+                options["runtime_env"] = {"env_vars": {"PYTHONPATH": os.pathsep.join(
+                    [os.getcwd(), *(p for p in sys.path if p)])}}
             ray.init(address=address, **options)
         self._task = ray.remote(num_cpus=1)(run_one)
 
