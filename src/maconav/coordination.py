@@ -27,8 +27,10 @@ ChooseSubtask = Callable[[Sequence[Subtask], Sequence[StepRecord]], Subtask]
 class Coordination(Protocol):
     """The Master's choices that the no-master ablation takes away."""
 
-    reflects: bool
-    """local reflection runs (pre-/post-action checks, memory risk, REFLECTION)"""
+    @property
+    def reflects(self) -> bool:
+        """Local reflection runs (pre-/post-action checks, memory risk, REFLECTION)."""
+        ...
 
     def focus(self, pending: Sequence[Subtask], choose: ChooseSubtask,
               history: Sequence[StepRecord]) -> Subtask:
