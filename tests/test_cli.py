@@ -47,9 +47,10 @@ def cli(argv: Sequence[str]) -> int:
 
 def test_run_prints_the_trace_and_metrics_and_writes_the_run_dir(tmp_path, capsys) -> None:
     out = tmp_path / "run"
-    assert cli(["run", "--out", str(out)]) == 0
+    assert cli(["run", "--out", str(out), "-v"]) == 0
     stdout = capsys.readouterr().out
     lines = stdout.splitlines()
+    assert lines[0].startswith("instruction: go to the ")  # first, before the trace
     trace_lines = [ln for ln in lines if ln.startswith("t=")]
     assert trace_lines and "PLANNING" in trace_lines[0] and "[planner]" in trace_lines[0]
     assert any("DONE" in ln for ln in trace_lines)
@@ -78,6 +79,32 @@ def test_run_prints_the_trace_and_metrics_and_writes_the_run_dir(tmp_path, capsy
         (int(m[1]), m[2], m[3], m[4]) for m in printed if m]
     summary = SuiteMetrics.model_validate_json((out / "summary.json").read_text())
     assert summary.episodes == 1 and summary.NL == result.metrics.NL
+
+
+def test_run_default_shows_a_repeated_line_once_and_quiet_shows_no_trace(tmp_path,
+                                                                          capsys) -> None:
+    assert cli(["run", "--out", str(tmp_path / "a")]) == 0
+    default = capsys.readouterr().out.splitlines()
+    events = [TraceEvent.model_validate_json(t) for t in
+              (tmp_path / "a" / "traces" / "episode-00000.jsonl").read_text().splitlines()]
+    shown = [ln for ln in default if ln.startswith("t=")]
+    assert sum("[planner] not done yet" in ln for ln in shown) <= 3  # once per subtask
+    assert sum(e.summary == "not done yet" for e in events) > 10
+    last: dict[tuple[str, str, str], str] = {}
+    expected = []
+    for e in events:  # the rule: an agent's line unchanged from its last one is not shown
+        key = (e.agent, e.phase, e.next_phase)
+        if last.get(key) != e.summary:
+            expected.append(f"[{e.agent}] {e.summary}")
+        last[key] = e.summary
+    assert [ln[ln.index("["):] for ln in shown] == expected
+    assert len(shown) == len(expected) < len(events)
+
+    assert cli(["run", "--out", str(tmp_path / "b"), "-q"]) == 0
+    quiet = capsys.readouterr().out.splitlines()
+    assert not any(ln.startswith("t=") for ln in quiet)
+    assert quiet[0].startswith("instruction: ") and any(ln.startswith("outcome: ")
+                                                        for ln in quiet)
 
 
 def test_run_takes_suite_and_seed(tmp_path, capsys) -> None:
@@ -295,7 +322,10 @@ def test_a_cassette_miss_in_replay_is_a_one_line_error_that_says_how_to_record(
     empty = write(tmp_path / "empty.jsonl", "")
     code = cli(["run", "--llm", "mirror", "--cassette", empty, "--cassette-mode", "replay",
                 "--out", str(tmp_path / "r")])
-    line = assert_one_line_error(code, capsys.readouterr())
+    captured = capsys.readouterr()  # the one episode raised: exit 3, one line
+    assert code == 3 and "Traceback" not in captured.err
+    (line,) = captured.err.strip().splitlines()
+    assert line.startswith("nothing ran: episode 0 (seed 0) raised")
     assert "no recorded reply" in line and "'record' or 'auto'" in line
 
 

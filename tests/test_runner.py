@@ -173,12 +173,9 @@ def test_a_corrupt_manifest_is_a_run_error(run_copy) -> None:
 
 
 def test_bad_names_fail_before_anything_is_written(tmp_path) -> None:
-    from maconav.eval.ablations import UnknownAblationError
-    from maconav.tasks.suites import UnknownSuiteError
-
-    with pytest.raises(UnknownSuiteError):
+    with pytest.raises(RunError, match="unknown suite 'nope'"):
         run_suite(RunConfig(suite="nope"), tmp_path / "a")
-    with pytest.raises(UnknownAblationError):
+    with pytest.raises(RunError, match="unknown ablation 'nope'"):
         run_suite(RunConfig(ablation="nope"), tmp_path / "b")
     assert list(tmp_path.iterdir()) == []
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -101,7 +101,7 @@ class RunConfig(Model):
     """Everything that decides a run's results (recorded in run.json)."""
 
     suite: str = "chain-3"
-    episodes: int = Field(default=1, ge=0)
+    episodes: int = Field(default=1, ge=1)
     seed_offset: int = Field(default=0, ge=0)
     ablation: str = "full"
     radius_m: float = Field(default=1.0, gt=0, description="r for OSR")
@@ -158,10 +158,24 @@ def load_config(
                               f"{exc.start}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config {path} is not valid TOML: {exc}") from None
-    data = _merge(_merge(data, _env_overrides(env)), overrides or {})
+    environment = _env_overrides(env)
+    # each layer alone first, so a bad value is named where it is written, even when a
+    # higher layer (a flag) would override it
+    _validate(data, lambda where: f"config {path}: bad value for {where}")
+    _validate(environment, lambda where: f"bad value in ${ENV_PREFIX}"
+                                         f"{where.upper().replace('.', '__')} ({where})")
+    return _validate(_merge(_merge(data, environment), overrides or {}),
+                     lambda where: f"bad config value for {where}")
+
+
+def _validate(data: Mapping[str, Any], name: Callable[[str], str]) -> RunConfig:
+    """``data`` as a RunConfig; else a ConfigError naming (``name(field path)``) the first
+    bad field and its value."""
     try:
         return RunConfig.model_validate(data)
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"]) or "config"
-        raise ConfigError(f"bad config value for {where}: {first['msg']}") from None
+        if first["type"] == "extra_forbidden":
+            raise ConfigError(f"{name(where)}: not a config field") from None
+        raise ConfigError(f"{name(where)}: {first['msg']} (got {first['input']!r})") from None

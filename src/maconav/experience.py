@@ -63,6 +63,7 @@ __all__ = [
     "SentenceTransformerEncoder",
     "VectorIndex",
     "default_encoder",
+    "writer_active",
 ]
 
 log = logging.getLogger(__name__)
@@ -317,6 +318,23 @@ def _lock(path: Path) -> IO[bytes]:
                 f"close it there or open it with read_only=True"
             ) from None
     return handle
+
+
+def writer_active(path: str | os.PathLike[str]) -> bool:
+    """Whether an open, writable bank (in this or another process) holds directory
+    ``path``'s write lock; False on Windows, where nothing is locked."""
+    lock = Path(path) / _LOCK
+    if sys.platform == "win32" or not lock.exists():
+        return False
+    import fcntl
+
+    with open(lock, "rb") as handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+    return False
 
 
 def _read_manifest(path: Path) -> dict[str, Any]:

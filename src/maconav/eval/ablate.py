@@ -139,6 +139,21 @@ def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = Non
     return table_rows
 
 
+#: Fewer episodes than this per row and a bootstrap interval says little about the
+#: suite (one episode gives an interval like [155, 155]): rows are not compared.
+MIN_EPISODES_TO_COMPARE = 20
+
+
+def too_few_to_compare(row: AblationRow, reference: AblationRow) -> str | None:
+    """Why ``row`` cannot be compared with ``reference`` (too few finished episodes in
+    either), or None when it can."""
+    n = min(len(row.results), len(reference.results))
+    if n >= MIN_EPISODES_TO_COMPARE:
+        return None
+    return (f"not compared with {reference.name}: {n} episode{'s' * (n != 1)} per row, too few "
+            f"for the intervals to mean much (at least {MIN_EPISODES_TO_COMPARE})")
+
+
 def moved_beyond(row: AblationRow, reference: AblationRow) -> list[str]:
     """The metrics whose intervals do not overlap the reference row's."""
     return [m for m in METRICS

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import atexit
 import multiprocessing
-import traceback
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -63,11 +62,7 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
         result = runner.run_episode(config, index, on_event=trace.append, runtime=runtime,
                                     on_calls=calls.extend, on_record=records.append)
     except Exception as exc:  # an episode's failure is data; the run goes on
-        frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-        return EpisodeOutput(index, None, EpisodeFailure(
-            suite=config.suite, index=index, seed=config.seed_offset + index,
-            error=f"{type(exc).__name__}: {exc}",
-            where=f"{frame.filename}:{frame.lineno}" if frame else ""))
+        return EpisodeOutput(index, None, EpisodeFailure.of(config, index, exc))
     return episode_output(index, result, trace, calls, records[0])
 
 

@@ -18,6 +18,7 @@ import platform
 import re
 import subprocess
 import time
+import traceback
 from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass
@@ -32,16 +33,13 @@ from maconav.config import RunConfig
 from maconav.eval.ablations import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
+from maconav.eval.preflight import RunError, preflight
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
 from maconav.robots.base import Robot
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
-
-
-class RunError(RuntimeError):
-    """A run directory that cannot be used (another config, unreadable lines)."""
 
 
 class Timing(Model):
@@ -68,6 +66,8 @@ class EpisodeResult(Model):
     metrics: EpisodeMetrics
     timing: Timing
     llm: dict[str, Usage] = Field(default_factory=dict, description="LLM use by role")
+    missed: list[str] = Field(default_factory=list,
+                              description="the judge's key points never reached, in order")
 
     def deterministic(self) -> dict[str, object]:
         """Everything but the timings: equal across reruns of the same config and seed."""
@@ -86,6 +86,14 @@ class EpisodeFailure(Model):
     seed: int
     error: str
     where: str = ""
+
+    @classmethod
+    def of(cls, config: RunConfig, index: int, exc: BaseException) -> EpisodeFailure:
+        """The failure of episode ``index`` that raised ``exc``, with the raising line."""
+        frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        return cls(suite=config.suite, index=index, seed=config.seed_offset + index,
+                   error=f"{type(exc).__name__}: {exc}",
+                   where=f"{frame.filename}:{frame.lineno}" if frame else "")
 
 
 @dataclass
@@ -181,7 +189,16 @@ def run_episode(
         timing=Timing(env_s=record.wall_env_s, agents_s=record.wall_agents_s, total_s=total),
         llm={role: runtime.ledger.totals([c for c in record.calls if c.role == role])
              for role in sorted({c.role for c in record.calls})} if runtime else {},
+        missed=[k.phrase for k, at in zip(report.key_points, report.reached_at, strict=True)
+                if at is None],
     )
+
+
+def episode_instruction(config: RunConfig, index: int) -> str:
+    """The instruction episode ``index`` of ``config.suite`` will give (its seed's mission)."""
+    with get_suite(config.suite).make_robot(config.seed_offset + index) as robot:
+        robot.reset()
+        return str(robot.env.mission)
 
 
 def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
@@ -227,6 +244,20 @@ def default_run_dir(config: RunConfig, root: str | Path = "runs") -> Path:
     return Path(root) / f"{stamp}-{suite}-{config.ablation}"
 
 
+def latest_run(config: RunConfig, root: str | Path = "runs") -> Path | None:
+    """The most recently created run directory under ``root`` whose manifest holds
+    ``config`` (the one a rerun of the same command resumes), or None."""
+    found: list[tuple[str, Path]] = []
+    for manifest_path in Path(root).glob("*/run.json"):
+        try:
+            manifest = RunManifest.model_validate_json(manifest_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue  # not a run of this maconav: not a candidate
+        if manifest.config == config:
+            found.append((manifest.created, manifest_path.parent))
+    return max(found)[1] if found else None
+
+
 class RunWriter:
     """Owns a run directory: manifest, flushed episode lines, traces, summary."""
 
@@ -236,7 +267,6 @@ class RunWriter:
         self.config = config
         self.episodes_path = out / "episodes.jsonl"
         self.errors_path = out / "errors.jsonl"
-        (out / "traces").mkdir(parents=True, exist_ok=True)
         manifest_path = out / "run.json"
         if manifest_path.exists():
             try:
@@ -253,6 +283,9 @@ class RunWriter:
                 backends={**get_ablation(config.ablation).backends, **(llm_backends or {})},
             )
             manifest_path.write_text(manifest.model_dump_json(indent=2))
+        (out / "traces").mkdir(exist_ok=True)
+        # errors.jsonl names the failures of the latest attempt: this one retries them all
+        self.errors_path.unlink(missing_ok=True)
 
     def finished(self) -> dict[int, EpisodeResult]:
         if not self.episodes_path.exists():
@@ -343,7 +376,8 @@ def run_suite(
     # the backends run episodes with this module's run_episode: imported here, not above
     from maconav.eval.backends import check_parallel, make_backend
 
-    check_parallel(config, workers, backend)  # fail fast, before any file is written
+    preflight(config, out)  # fail fast: nothing but the run directory is made
+    check_parallel(config, workers, backend)  # type: ignore[arg-type]
     runtime = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
     parallel = workers > 1 or backend != "local"
     if parallel and on_event is not None:
@@ -357,7 +391,15 @@ def run_suite(
         if on_event is not None:
             results = dict(done)
             for index in todo:
-                results[index] = _run_and_write(config, index, writer, runtime, on_event)
+                try:
+                    results[index] = _run_and_write(config, index, writer, runtime, on_event)
+                except Exception as exc:  # an episode's failure is data, as in the backends
+                    failed = EpisodeFailure.of(config, index, exc)
+                    if writer is not None:
+                        writer.write(EpisodeOutput(index, None, failed))
+                    if on_failure is not None:
+                        on_failure(failed)
+                    continue
                 if progress is not None:
                     progress(results[index])
         else:
