@@ -16,7 +16,6 @@ from maconav import cli as cli_module
 from maconav.eval import preflight, runner
 from maconav.experience import ExperienceBank, HashingEncoder, writer_active
 from maconav.types import Experience
-from test_cli import cli
 
 EXPERIENCE = Experience(id="e1", features="a glass door ahead", f_err="door looks open",
                         a_err="MoveForward", cause="transparent obstacle",
@@ -42,6 +41,14 @@ def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
 
     monkeypatch.setattr(runner, "run_episode", counting)
     return calls
+
+
+def cli(argv: list[str]) -> int:
+    """The exit code a console script would get."""
+    try:
+        return cli_module.main(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
 
 
 def make_bank(path: Path, dim: int = 256) -> Path:
