@@ -324,11 +324,10 @@ def test_door_rule_along_oracle_plans_of_chain_3() -> None:
 
 
 def test_a_locked_door_blocks(hand_level) -> None:
-    robot = MiniGridRobot(hand_level(agent="door", door=("red", False), num_cols=2), seed=0)
-    robot.reset()  # a level with a locked door is refused at reset, so lock it afterwards
+    robot = MiniGridRobot(hand_level(agent="door", door=("red", True), num_cols=2), seed=0)
+    robot.reset()  # the target is on this side: a locked door off the route is a wall
     env = robot.env
     door = env.grid.get(*env.door_pos)
-    door.is_locked = True
     steps, pose = env.step_count, robot.pose()
     out = robot.execute(Action.MOVE_FORWARD)
     assert out.status is OutcomeStatus.BLOCKED

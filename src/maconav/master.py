@@ -169,6 +169,8 @@ class Master:
         The finished ``EpisodeRecord`` is the generator's return value; use
         ``run_episode`` to get it directly.
         """
+        if not isinstance(instruction, str) or not instruction.strip():
+            raise TypeError(f"instruction must be a non-empty str, got {instruction!r}")
         state = EpisodeState(instruction=instruction)
         first_call = len(self.ledger.records) if self.ledger is not None else 0
         self.memory.reset(instruction)

@@ -132,11 +132,15 @@ class SemanticObserver:
         """Spatial relations of the target to its neighbours (within 1.5 δ)."""
         if target is None:
             return []
-        out = []
+        out: dict[str, None] = {}  # ordered, and each relation once
         for other in landmarks:
             if other is target:
                 continue
             gap = math.hypot(other.x - target.x, other.y - target.y)
-            if gap <= 1.5 * self.step:
-                out.append(f"{target.phrase()} is next to the {other.phrase()}")
-        return out
+            if gap > 1.5 * self.step:
+                continue
+            if other.phrase() != target.phrase():
+                out[f"{target.phrase()} is next to the {other.phrase()}"] = None
+            elif gap >= 0.5 * self.step:  # closer: the target itself, seen in another view
+                out[f"{target.phrase()} is next to another {other.phrase()}"] = None
+        return list(out)

@@ -113,13 +113,42 @@ def goto_groups(instr: Instr) -> list[list[GoToInstr]]:
 
 
 def check_navigable(env: MiniGridEnv) -> None:
-    """Refuse levels that need keys: a locked door cannot be opened by navigation."""
-    for obj in env.grid.grid:
-        if isinstance(obj, Door) and obj.is_locked:
-            raise UnsupportedMissionError(
-                "the level has a locked door, which needs a key (pickup/toggle): "
-                "only go-to missions without locked doors are supported"
-            )
+    """Refuse a mission only when it needs a key: a go-to target that can be faced from
+    no cell reachable without passing a locked door. A locked door off the route is a
+    wall, and going to a locked door needs no key."""
+    instrs = getattr(env, "instrs", None)  # a BabyAI mission; scenes have no locks
+    if instrs is None or not any(isinstance(obj, Door) and obj.is_locked
+                                 for obj in env.grid.grid):
+        return
+    reached = _reachable(env)
+    for group in goto_groups(instrs):
+        for instr in group:
+            faced_from = {(x + dx, y + dy) for x, y in instr.desc.obj_poss
+                          for dx, dy in DIR_VEC}
+            if not faced_from & reached:
+                raise UnsupportedMissionError(
+                    f"'{instr.surface(env)}' is behind a locked door, which needs a key "
+                    "(pickup/toggle): maconav's action space only navigates")
+
+
+def _reachable(env: MiniGridEnv) -> set[tuple[int, int]]:
+    """The cells the agent can walk to from its start without keys (closed, unlocked
+    doors open as it walks through)."""
+    start = (int(env.agent_pos[0]), int(env.agent_pos[1]))
+    seen, todo = {start}, [start]
+    while todo:
+        x, y = todo.pop()
+        for dx, dy in DIR_VEC:
+            cell = (x + dx, y + dy)
+            if cell in seen or not (0 <= cell[0] < env.grid.width
+                                    and 0 <= cell[1] < env.grid.height):
+                continue
+            obj = env.grid.get(*cell)
+            if obj is None or obj.can_overlap() or (isinstance(obj, Door)
+                                                    and not obj.is_locked):
+                seen.add(cell)
+                todo.append(cell)
+    return seen
 
 
 class MiniGridJudge:
