@@ -290,3 +290,35 @@ def test_a_relation_never_names_the_target_as_its_own_neighbour() -> None:
     assert observer.relations(target, [target, landmark(2.1)]) == []
     assert observer.relations(target, [target, landmark(3.0), landmark(3.05)]) == [
         "black tv is next to another black tv"]
+
+
+def test_the_gif_is_captioned_and_numbers_the_targets(tmp_path) -> None:
+    from maconav.config import RunConfig
+    from maconav.eval.report import _annotated, replay
+    from maconav.eval.runner import run_episode
+
+    config = RunConfig(suite="chain-3")
+    result = run_episode(config, 0)
+    raw: list = []
+    report = replay(config, result, raw.append, tile=16)
+    first, last = _annotated(raw[0], 0, report, result, 16), \
+        _annotated(raw[-1], len(raw) - 1, report, result, 16)
+    assert first.shape[0] > raw[0].shape[0]  # a caption band above the map
+    band = first.shape[0] - raw[0].shape[0]
+    assert first[:band].max() == 255  # white caption text
+    current, reached = (255, 140, 0), (0, 229, 255)
+
+    def has(image, colour) -> bool:
+        return bool((image[band:] == colour).all(axis=-1).any())
+
+    assert has(first, current) and not has(first, reached)  # target 1 current, none reached
+    assert has(last, reached) and not has(last, current)    # all reached at the end
+
+
+def test_the_report_says_why_a_row_has_no_map(tmp_path, capsys) -> None:
+    run = tmp_path / "bot"
+    assert cli(["eval", "--suite", "chain-3", "--episodes", "1", "--ablation", "navgpt-rules",
+                "--out", str(run)]) == 0
+    assert cli(["report", str(run), "--out", str(tmp_path / "report")]) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "No GeoTopoMap figure: the navgpt-rules baseline keeps no GeoTopoMap." in text

@@ -183,15 +183,55 @@ def replay(config: RunConfig, result: EpisodeResult,
 
 def save_gif(config: RunConfig, result: EpisodeResult, path: Path, tile: int = 16,
              frame_ms: int = 120) -> Path:
-    """The episode's frames as an animated GIF (``maconav run --render``)."""
+    """The episode's frames as an animated GIF (``maconav run --render``), each captioned
+    with the instruction, the step and the current subtask (the first target the judge
+    has not counted yet), the targets numbered in instruction order on the map (cyan once
+    reached, orange the current one, magenta the rest: colours no MiniGrid object has)."""
     from PIL import Image
 
-    frames: list[Image.Image] = []
-    replay(config, result, lambda rgb: frames.append(Image.fromarray(rgb)), tile)
+    raw: list[np.ndarray] = []
+    report = replay(config, result, raw.append, tile)
+    frames = [Image.fromarray(_annotated(rgb, t, report, result, tile))
+              for t, rgb in enumerate(raw)]
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0,
                    optimize=True)
     return path
+
+
+_REACHED, _CURRENT, _PENDING = (0, 229, 255), (255, 140, 0), (255, 0, 255)
+
+
+def _annotated(rgb: np.ndarray, t: int, report: JudgeReport, result: EpisodeResult,
+               tile: int) -> np.ndarray:
+    """One GIF frame after ``t`` actions: numbered targets on the map, a caption above."""
+    import textwrap
+
+    from PIL import Image, ImageDraw, ImageFont
+
+    reached = [at is not None and at <= t for at in report.reached_at]
+    current = next((k for k, done in enumerate(reached) if not done), None)
+    font = ImageFont.load_default(size=11)
+    lines = textwrap.wrap(result.instruction, width=max(20, rgb.shape[1] // 7))
+    subtask = "all targets reached" if current is None else \
+        f"subtask {current + 1}/{len(reached)}: {report.key_points[current].phrase}"
+    lines.append(f"step {t}/{len(result.actions)} · {subtask}")
+    band = 14 * len(lines) + 6
+    image = Image.new("RGB", (rgb.shape[1], rgb.shape[0] + band), "black")
+    image.paste(Image.fromarray(rgb), (0, band))
+    draw = ImageDraw.Draw(image)
+    for n, line in enumerate(lines):
+        draw.text((4, 3 + 14 * n), line, fill="white", font=font)
+    for k, key_point in enumerate(report.key_points):
+        colour = _REACHED if reached[k] else _CURRENT if k == current else _PENDING
+        for x, y in key_point.cells:
+            px, py = x / report.cell_size * tile, y / report.cell_size * tile + band
+            draw.rectangle((px, py, px + tile - 1, py + tile - 1), outline=colour, width=2)
+        x, y = key_point.cells[0]
+        draw.text((x / report.cell_size * tile + tile / 2, y / report.cell_size * tile + band
+                   + tile / 2), str(k + 1), fill=colour, font=font, anchor="mm",
+                  stroke_width=2, stroke_fill="black")
+    return np.asarray(image)
 
 
 def trajectory_figure(summary: RunSummary, result: EpisodeResult, path: Path,
@@ -243,13 +283,15 @@ def map_figure(summary: RunSummary, result: EpisodeResult, path: Path) -> Path |
     plt = _pyplot()
     graph = networkx.node_link_graph(json.loads(source.read_text(encoding="utf-8")),
                                      edges="edges")
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(8.5, 6))
     plot_graph(graph, ax)
+    # the legend beside the map, where it covers no vertex or label
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize=7)
     ax.set_title(f"{summary.label}, episode {result.index}: GeoTopoMap "
                  f"({graph.number_of_nodes()} vertices, {graph.number_of_edges()} edges)",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
 
@@ -274,6 +316,18 @@ def _episode_to_draw(summary: RunSummary) -> EpisodeResult | None:
     failed = [r for r in summary.results if not r.metrics.success]
     chosen = failed or summary.results
     return chosen[0] if chosen else None
+
+
+def _why_no_map(summary: RunSummary, result: EpisodeResult) -> str:
+    """Why an episode has no map file to draw."""
+    name = summary.manifest.config.ablation
+    ablation = ABLATIONS.get(name)
+    if ablation is not None and ablation.navigator is not None:
+        return f"the {name} baseline keeps no GeoTopoMap"
+    if ablation is not None and not ablation.switches.geometric_map:
+        return f"the {name} row runs without the geometric map"
+    return (f"the run directory has no traces/episode-{result.index:05d}.map.json (the "
+            "agents kept no map, or the run was written by a maconav that did not save maps)")
 
 
 def write_report(run_dirs: list[Path], out: Path) -> Path:
@@ -322,8 +376,8 @@ def write_report(run_dirs: list[Path], out: Path) -> Path:
                   f"Instruction: {result.instruction}", "", f"Ended: {ended} ({result.reason})",
                   "", f"![trajectory]({traj.relative_to(out)})", ""]
         graph = map_figure(r, result, figures / f"{stem}-map.png")
-        if graph is not None:
-            lines += [f"![GeoTopoMap]({graph.relative_to(out)})", ""]
+        lines += [f"![GeoTopoMap]({graph.relative_to(out)})" if graph is not None else
+                  f"No GeoTopoMap figure: {_why_no_map(r, result)}.", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
