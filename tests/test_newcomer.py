@@ -40,6 +40,7 @@ def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
         return real(config, index, **options)
 
     monkeypatch.setattr(runner, "run_episode", counting)
+    monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
     return calls
 
 

@@ -40,6 +40,7 @@ def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
         return real(config, index, **options)
 
     monkeypatch.setattr(runner, "run_episode", counting)
+    monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
     return calls
 
 
@@ -203,6 +204,17 @@ def test_run_render_to_an_unusable_path_fails_before_the_episode(tmp_path, capsy
     line = one_line(cli(["run", "--out", str(tmp_path / "run"), "--render", str(tmp_path)]),
                     capsys.readouterr())
     assert "is a directory" in line and counted == []
+
+
+def test_transfer_into_an_unusable_bank_directory_is_one_line(tmp_path, capsys,
+                                                               counted) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for bank in (afile, unwritable(tmp_path)):
+        line = one_line(cli(["transfer", "--suite", "chain-3", "--warmup", "1", "--test", "1",
+                             "--bank", str(bank)]), capsys.readouterr())
+        assert str(bank) in line and "experience bank directory" in line
+    assert counted == []
 
 
 def test_a_real_robot_on_a_missing_port_is_one_line(tmp_path, capsys) -> None:

@@ -530,6 +530,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
     config = _config(args, ("suite",), suite=args.suite, seed_offset=args.seed_offset)
     preflight(config, args.out)
+    if args.bank is not None:
+        check_out_dir(args.bank, "the experience bank directory", "--bank")
     with tqdm(total=args.warmup + 2 * args.test, file=sys.stderr, desc="transfer",
               unit="ep", delay=0.5) as bar:
         def progress(phase: str, result: Any) -> None:

@@ -82,17 +82,16 @@ def check_bank(config: RunConfig) -> None:
 CHECKS: list[Callable[[RunConfig], None]] = [check_suite, check_ablation, check_bank]
 
 
-def check_out_dir(out: Path) -> None:
+def check_out_dir(out: Path, what: str = "the run directory", flag: str = "--out") -> None:
     """``out`` is (or can be made) a writable directory. Creates it, and nothing in it."""
     if out.exists() and not out.is_dir():
-        raise RunError(f"the run directory {out} is a file; give --out a directory")
+        raise RunError(f"{what} {out} is a file; give {flag} a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as exc:
-        raise RunError(f"cannot write the run directory {out}: "
-                       f"{exc.strerror or exc}") from exc
+        raise RunError(f"cannot write {what} {out}: {exc.strerror or exc}") from exc
 
 
 def check_file_target(path: Path, what: str) -> None:
@@ -100,7 +99,7 @@ def check_file_target(path: Path, what: str) -> None:
     made and written, and ``path`` is not a directory."""
     if path.is_dir():
         raise RunError(f"{what} {path} is a directory; give a file name")
-    check_out_dir(path.parent)
+    check_out_dir(path.parent, f"the directory of {what}", what)
 
 
 def preflight(config: RunConfig, out: Path | None = None) -> None:
