@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from maconav.config import RunConfig
-from maconav.eval.ablate import moved_beyond, run_ablations
+from maconav.eval.ablate import moved_beyond, run_ablations, too_few_to_compare
 from maconav.eval.metrics import format_table
 from maconav.eval.report import write_report
 
@@ -28,7 +28,9 @@ def main(suite: str = "chain-3", episodes: int = 10, workers: int = 2) -> Path:
     print(format_table({r.name: r.metrics for r in rows}, {r.name: r.intervals for r in rows}))
     full = rows[0]
     for row in rows[1:]:
-        print(f"{row.name}: beyond full's intervals: {', '.join(moved_beyond(row, full))}")
+        too_few = too_few_to_compare(row, full)  # tiny runs give intervals like [155, 155]
+        print(f"{row.name}: {too_few}" if too_few is not None else
+              f"{row.name}: beyond full's intervals: {', '.join(moved_beyond(row, full))}")
     report = write_report([out / r.name for r in rows], out / "report")
     print(f"report: {report}")
     return report

@@ -208,5 +208,5 @@ def test_the_ablation_example_runs(tmp_path) -> None:
     done = subprocess.run([sys.executable, str(example), "chain-3", "2", "2"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "no-executor: beyond full's intervals:" in done.stdout
+    assert "no-executor: not compared with full: 2 episodes per row, too few" in done.stdout
     assert (tmp_path / "runs" / "example-ablation" / "report" / "report.md").exists()
