@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
+from maconav.agents.executor import MapExecutor
 from maconav.agents.stand_ins import (
     FrontCameraObserver,
     GreedyExecutor,
@@ -18,11 +19,10 @@ from maconav.agents.stand_ins import (
     ReactiveExecutor,
     UnorderedPlanner,
 )
-from maconav.agents.executor import MapExecutor
 from maconav.cli import main
 from maconav.config import RunConfig
-from maconav.eval.ablation_tables import expand_rows, moved_beyond, run_ablations
 from maconav.eval.ablation_rows import ABLATIONS, TABLES, AblationNotApplicable, get_ablation, table
+from maconav.eval.ablation_tables import expand_rows, moved_beyond, run_ablations
 from maconav.eval.metrics import EpisodeMetrics
 from maconav.eval.report import failure_kind, read_run, write_report
 from maconav.eval.stats import bootstrap_intervals, separated
@@ -208,5 +208,5 @@ def test_the_ablation_example_runs(tmp_path) -> None:
     done = subprocess.run([sys.executable, str(example), "chain-3", "2", "2"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "no-executor: beyond full's intervals:" in done.stdout
+    assert "no-executor: not compared with full: 2 episodes per row, too few" in done.stdout
     assert (tmp_path / "runs" / "example-ablation" / "report" / "report.md").exists()

@@ -12,7 +12,7 @@ import pytest
 from maconav.agents import MapExecutor, RuleBasedPlanner
 from maconav.config import RunConfig
 from maconav.eval.custom_agents import AgentsError, custom_agents
-from maconav.eval.runner import compare_runs, run_suite
+from maconav.eval.runner import RunError, compare_runs, run_suite
 from maconav.master import Master
 from maconav.testing import AgentCheckError, check_agent, check_agents
 from maconav.types import ActionProposal, SceneDescription, StepRecord, Subtask
@@ -59,7 +59,7 @@ def test_bad_specs_name_the_problem(spec: str, message: str) -> None:
 
 def test_a_baseline_row_refuses_custom_agents(tmp_path: Path) -> None:
     config = RunConfig(suite="chain-3", ablation="navgpt-rules", agents=f"{FIXTURE}:nothing")
-    with pytest.raises(AgentsError, match="baseline row 'navgpt-rules' has none"):
+    with pytest.raises(RunError, match="baseline row 'navgpt-rules' has none"):
         run_suite(config, out=tmp_path / "run")
     assert not (tmp_path / "run").exists()
 

@@ -223,6 +223,8 @@ class Master:
         ``run_episode`` to get it directly. Raises ``AgentCheckError`` before the
         first step when an agent does not satisfy its role's protocol.
         """
+        if not isinstance(instruction, str) or not instruction.strip():
+            raise TypeError(f"instruction must be a non-empty str, got {instruction!r}")
         check_agents(self.agents)
         self.hooks = _ExecutorHooks.of(self.executor)
         state = EpisodeState(instruction=instruction)

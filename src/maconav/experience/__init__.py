@@ -43,6 +43,7 @@ from maconav.experience.errors import (
     BankMismatchError,
 )
 from maconav.experience.index import ExactCosineIndex, VectorIndex
+from maconav.experience.store import writer_active
 
 __all__ = [
     "BankCorruptError",
@@ -57,4 +58,5 @@ __all__ = [
     "SentenceTransformerEncoder",
     "VectorIndex",
     "default_encoder",
+    "writer_active",
 ]
