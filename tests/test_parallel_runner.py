@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from maconav.config import RunConfig
-from maconav.eval import runner
+from maconav.eval import episode
 from maconav.eval.backends import EpisodeFailure, run_one
 from maconav.eval.runner import EpisodeResult, RunError, compare_runs, run_suite
 
@@ -52,14 +52,14 @@ def test_ray_gives_the_same_episodes(in_process) -> None:
 
 
 def test_an_episode_that_raises_is_recorded_and_retried(tmp_path, monkeypatch) -> None:
-    real = runner.run_episode
+    real = episode.run_episode
 
     def flaky(config, index, **options):
         if index == 1:
             raise ConnectionError("the model server went away")
         return real(config, index, **options)
 
-    monkeypatch.setattr(runner, "run_episode", flaky)
+    monkeypatch.setattr(episode, "run_episode", flaky)
     failures: list[EpisodeFailure] = []
     config = CONFIG.model_copy(update={"episodes": 3})
     metrics, results = run_suite(config, tmp_path / "run", on_failure=failures.append)
@@ -68,7 +68,7 @@ def test_an_episode_that_raises_is_recorded_and_retried(tmp_path, monkeypatch) -
         [(1, "ConnectionError: the model server went away")]
     line = json.loads((tmp_path / "run" / "errors.jsonl").read_text().splitlines()[0])
     assert line["index"] == 1 and line["where"].endswith(".py:" + line["where"].split(":")[-1])
-    monkeypatch.setattr(runner, "run_episode", real)
+    monkeypatch.setattr(episode, "run_episode", real)
     _, resumed = run_suite(config, tmp_path / "run")
     assert [r.index for r in resumed] == [0, 1, 2]
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-import maconav.eval.runner as runner
+import maconav.eval.episode as episode
 from maconav.config import RunConfig
 from maconav.eval.metrics import SuiteMetrics
 from maconav.eval.runner import (
@@ -42,13 +42,13 @@ def run_copy(finished_run, tmp_path) -> Path:
 def counted(monkeypatch) -> list[int]:
     """Indices of the episodes that run_suite actually runs."""
     calls: list[int] = []
-    real = runner.run_episode
+    real = episode.run_episode
 
     def counting(config, index, on_event=None, **options):
         calls.append(index)
         return real(config, index, on_event=on_event, **options)
 
-    monkeypatch.setattr(runner, "run_episode", counting)
+    monkeypatch.setattr(episode, "run_episode", counting)
     return calls
 
 

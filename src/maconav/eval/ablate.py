@@ -31,6 +31,7 @@ from maconav.eval.ablations import (
     get_ablation,
     table,
 )
+from maconav.eval.backends import BackendName
 from maconav.eval.metrics import SuiteMetrics
 from maconav.eval.runner import EpisodeFailure, EpisodeResult, run_episode, run_suite
 from maconav.eval.stats import METRICS, Interval, bootstrap_intervals, separated
@@ -91,7 +92,7 @@ def warm_bank(config: RunConfig, episodes: int, path: Path,
 
 
 def run_ablations(config: RunConfig, rows: Sequence[str], out: Path | None = None,
-                  workers: int = 1, backend: str = "local", address: str | None = None,
+                  workers: int = 1, backend: BackendName = "local", address: str | None = None,
                   progress: Callable[[str, EpisodeResult], None] | None = None,
                   on_failure: Callable[[str, EpisodeFailure], None] | None = None,
                   warmup: int = 0) -> list[AblationRow]:

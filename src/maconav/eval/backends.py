@@ -23,10 +23,10 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, Protocol
 
 from maconav.config import RunConfig
-from maconav.eval import runner
+from maconav.eval import episode
 from maconav.eval.ablations import get_ablation
+from maconav.eval.episode import EpisodeFailure, EpisodeOutput, RunError, episode_output
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.runner import EpisodeFailure, EpisodeOutput, RunError, episode_output
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
@@ -60,8 +60,8 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
     try:
         if runtime is None and own_runtime:
             runtime = _worker_runtime(config)
-        result = runner.run_episode(config, index, on_event=trace.append, runtime=runtime,
-                                    on_calls=calls.extend, on_record=records.append)
+        result = episode.run_episode(config, index, on_event=trace.append, runtime=runtime,
+                                     on_calls=calls.extend, on_record=records.append)
     except Exception as exc:  # an episode's failure is data; the run goes on
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         return EpisodeOutput(index, None, EpisodeFailure(

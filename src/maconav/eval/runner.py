@@ -4,11 +4,7 @@
 backends: never secrets), ``episodes.jsonl`` (one flushed line per episode),
 ``traces/<episode>.jsonl`` (every phase transition) and ``summary.json``.
 Re-running into the same directory with the same config skips finished episodes.
-
->>> from maconav.config import RunConfig
->>> result = run_episode(RunConfig(suite="chain-3"), index=0)
->>> result.metrics.success, result.metrics.NL >= result.oracle_actions
-(True, True)
+One episode is :func:`maconav.eval.episode.run_episode` (importable from here too).
 """
 
 from __future__ import annotations
@@ -17,88 +13,40 @@ import json
 import platform
 import re
 import subprocess
-import time
 from collections.abc import Callable
-from contextlib import closing
-from dataclasses import dataclass
 from datetime import datetime, timezone
-from functools import cache
 from importlib import metadata
 from pathlib import Path
 
 from pydantic import Field
 
 from maconav.config import RunConfig
-from maconav.eval.ablations import encoder, get_ablation
+from maconav.eval import episode
+from maconav.eval.ablations import get_ablation
+from maconav.eval.backends import BackendName, check_parallel, make_backend
+from maconav.eval.episode import (
+    EpisodeFailure,
+    EpisodeOutput,
+    EpisodeResult,
+    OracleViolation,
+    RunError,
+    Timing,
+    episode_output,
+    frozen_bank,
+    run_episode,
+)
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
-from maconav.eval.reflection import reflection_counts
-from maconav.experience import ExperienceBank
+from maconav.eval.metrics import SuiteMetrics, suite_metrics
 from maconav.robots.base import Robot
-from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
-from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
+from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent
 
-
-class RunError(RuntimeError):
-    """A run directory that cannot be used (another config, unreadable lines)."""
-
-
-class Timing(Model):
-    """Wall-clock split of one episode; excluded from determinism comparisons."""
-
-    env_s: float
-    agents_s: float
-    total_s: float
-
-
-class EpisodeResult(Model):
-    """One line of episodes.jsonl."""
-
-    suite: str
-    index: int
-    seed: int
-    instruction: str
-    plan: list[str]
-    final_phase: str
-    reason: str
-    actions: list[str]
-    oracle_actions: int
-    view_turns: int
-    metrics: EpisodeMetrics
-    timing: Timing
-    llm: dict[str, Usage] = Field(default_factory=dict, description="LLM use by role")
-
-    def deterministic(self) -> dict[str, object]:
-        """Everything but the timings: equal across reruns of the same config and seed."""
-        data = self.model_dump(mode="json", exclude={"timing"})
-        data["metrics"].pop("wall_s", None)
-        for usage in data["llm"].values():
-            usage.pop("latency_s", None)
-        return data
-
-
-class EpisodeFailure(Model):
-    """An episode that raised instead of finishing: one line of errors.jsonl."""
-
-    suite: str
-    index: int
-    seed: int
-    error: str
-    where: str = ""
-
-
-@dataclass
-class EpisodeOutput:
-    """What one episode produced: its result (or failure) and its trace files' text."""
-
-    index: int
-    result: EpisodeResult | None
-    failure: EpisodeFailure | None = None
-    trace: str = ""
-    calls: str = ""
-    map: str = ""
-    """the agents' final map as node-link JSON (Master rows), for reports"""
+__all__ = [
+    "EpisodeFailure", "EpisodeOutput", "EpisodeResult", "OracleViolation", "RunError",
+    "RunManifest", "RunWriter", "Timing", "compare_runs", "default_run_dir",
+    "episode_output", "frozen_bank", "metrics_json", "metrics_record", "run_episode",
+    "run_on_robot", "run_suite",
+]
 
 
 class RunManifest(Model):
@@ -110,78 +58,6 @@ class RunManifest(Model):
     git_sha: str | None
     backends: dict[str, str]
     platform: str = Field(default_factory=platform.platform)
-
-
-@cache
-def frozen_bank(path: Path, encoder_name: str) -> ExperienceBank:
-    """The stored bank at ``path``, opened read-only once per process (``config.bank``)."""
-    return ExperienceBank.open(path, encoder(encoder_name), create=False, read_only=True)
-
-
-class OracleViolation(AssertionError):
-    """An agent succeeded in fewer actions than the oracle's minimum: the oracle is wrong."""
-
-
-def run_episode(
-    config: RunConfig,
-    index: int,
-    on_event: Callable[[TraceEvent], None] | None = None,
-    bank: ExperienceBank | None = None,
-    writable: bool = True,
-    runtime: LLMRuntime | None = None,
-    on_calls: Callable[[list[CallRecord]], None] | None = None,
-    on_record: Callable[[EpisodeRecord], None] | None = None,
-) -> EpisodeResult:
-    """Run episode ``index`` of ``config.suite`` (seed = seed_offset + index) and judge it.
-
-    ``bank`` carries experience across episodes (a fresh empty bank otherwise);
-    ``writable=False`` keeps this episode's post-mortem out of it. ``runtime`` holds
-    the run's LLM backends (built from ``config.llm`` for this episode alone if None);
-    ``on_calls`` receives the episode's LLM call records, ``on_record`` the agents'
-    whole record (steps, trace, and the map graph in ``extra["map"]`` for the Master).
-    """
-    if runtime is None:
-        own = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
-        if own is not None:
-            with closing(own):
-                return run_episode(config, index, on_event, bank, writable, own, on_calls,
-                                   on_record)
-    suite = get_suite(config.suite)
-    seed = config.seed_offset + index
-    if bank is None and config.bank is not None:
-        bank, writable = frozen_bank(config.bank, config.encoder), False
-    navigator = get_ablation(config.ablation).navigator_for(
-        config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
-    started = time.perf_counter()
-    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
-        robot.reset()
-        judge = robot.judge
-        judge.oracle_actions = len(shortest_plan(judge))
-        record = navigator.run_episode(robot, robot.env.mission, on_event=on_event)
-        report = judge.report()
-        reflection = reflection_counts(record, judge)
-    total = time.perf_counter() - started
-    usage = record.usage
-    metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
-                              llm_calls=usage.calls, prompt_tokens=usage.prompt_tokens,
-                              completion_tokens=usage.completion_tokens,
-                              cost_usd=usage.cost_usd, reflection=reflection)
-    if on_calls is not None:
-        on_calls(record.calls)
-    if on_record is not None:
-        on_record(record)
-    if metrics.success and metrics.NL < judge.oracle_actions:
-        raise OracleViolation(f"seed {seed}: success in {metrics.NL} < L* = "
-                              f"{judge.oracle_actions} actions")
-    plan = [s.landmark.phrase() for s in record.plan.subtasks] if record.plan else []
-    return EpisodeResult(
-        suite=config.suite, index=index, seed=seed, instruction=record.instruction, plan=plan,
-        final_phase=record.final_phase, reason=record.reason, actions=report.actions,
-        oracle_actions=judge.oracle_actions, view_turns=record.view_turns, metrics=metrics,
-        timing=Timing(env_s=record.wall_env_s, agents_s=record.wall_agents_s, total_s=total),
-        llm={role: runtime.ledger.totals([c for c in record.calls if c.role == role])
-             for role in sorted({c.role for c in record.calls})} if runtime else {},
-    )
 
 
 def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
@@ -312,23 +188,13 @@ class RunWriter:
         (self.out / "summary.json").write_text(metrics.model_dump_json(indent=2))
 
 
-def episode_output(index: int, result: EpisodeResult, trace: list[TraceEvent],
-                   calls: list[CallRecord], record: EpisodeRecord) -> EpisodeOutput:
-    """What the run directory keeps of a finished episode."""
-    graph = record.extra.get("map")
-    return EpisodeOutput(index, result, None,
-                         "".join(e.model_dump_json() + "\n" for e in trace),
-                         "".join(c.model_dump_json() + "\n" for c in calls),
-                         json.dumps(graph) if graph is not None else "")
-
-
 def run_suite(
     config: RunConfig,
     out: Path | None = None,
     progress: Callable[[EpisodeResult], None] | None = None,
     on_event: Callable[[int, TraceEvent], None] | None = None,
     workers: int = 1,
-    backend: str = "local",
+    backend: BackendName = "local",
     address: str | None = None,
     on_failure: Callable[[EpisodeFailure], None] | None = None,
 ) -> tuple[SuiteMetrics, list[EpisodeResult]]:
@@ -340,9 +206,6 @@ def run_suite(
     ``errors.jsonl`` and left out of the metrics; a resumed run tries it again.
     ``on_event`` (live trace events) needs the in-process backend.
     """
-    # the backends run episodes with this module's run_episode: imported here, not above
-    from maconav.eval.backends import check_parallel, make_backend
-
     check_parallel(config, workers, backend)  # fail fast, before any file is written
     runtime = llm_runtime(get_ablation(config.ablation).llm_config(config.llm))
     parallel = workers > 1 or backend != "local"
@@ -365,7 +228,7 @@ def run_suite(
             for result in done.values():
                 if progress is not None:
                     progress(result)
-            runner = make_backend(backend, workers, runtime, address)  # type: ignore[arg-type]
+            runner = make_backend(backend, workers, runtime, address)
             for output in runner.run(config, todo):
                 if writer is not None:
                     writer.write(output)
@@ -401,8 +264,8 @@ def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
         on_event(index, event)
 
     records: list[EpisodeRecord] = []
-    result = run_episode(config, index, on_event=collect, runtime=runtime,
-                         on_calls=calls.extend, on_record=records.append)
+    result = episode.run_episode(config, index, on_event=collect, runtime=runtime,
+                                 on_calls=calls.extend, on_record=records.append)
     if writer is not None:
         writer.write(episode_output(index, result, trace, calls, records[0]))
     return result

@@ -1,4 +1,4 @@
-"""The indoor suites and ``scene:PATH``, for the suites registry of ``maconav.tasks.suites``.
+"""The indoor suites and ``scene:PATH``, for the suites registry (``maconav.tasks.registry``).
 
 - ``indoor-office``, ``indoor-lab``, ``indoor-home``, ``indoor-gym``: episode ``i`` is a
   generated scene of that scenario and a generated instruction on it, both from seed i.
@@ -7,10 +7,11 @@
   (seed ``s`` runs task ``s mod n``); a file without tasks gets a generated
   instruction per seed on its fixed floor plan.
 
-:func:`register_indoor_suites` adds the five named suites to the registry (idempotent;
-``maconav.tasks.suites`` calls it on first use), and ``get_suite("scene:PATH")`` asks
-:func:`scene_suite`. The environments bring their own judge and oracle (regions are
-entered), so ``maconav.eval.runner.run_episode`` runs and judges them like any suite.
+:func:`register_indoor_suites` adds the five named suites and the ``scene:`` prefix
+(answered by :func:`scene_suite`) to the registry; it is idempotent, and
+``maconav.tasks.suites`` calls it, so every suite is there once that module is imported.
+The environments bring their own judge and oracle (regions are entered), so
+``maconav.eval.episode.run_episode`` runs and judges them like any suite.
 
 >>> suite = scenario_suite("gym")
 >>> robot = suite.make_robot(7)
@@ -31,7 +32,16 @@ from maconav.scenes.generators import SCENARIOS, generate_episode
 from maconav.scenes.generators.common import Rng
 from maconav.scenes.instructions import generate_task
 from maconav.scenes.load import EpisodeSource, SceneEnv, load_scene
-from maconav.tasks.suites import SCENE_PREFIX, Suite, list_suites, register_suite
+from maconav.tasks.registry import (
+    Suite,
+    UnknownSuiteError,
+    list_prefixes,
+    list_suites,
+    register_prefix,
+    register_suite,
+)
+
+SCENE_PREFIX = "scene:"
 
 #: Metres per cell of the generated scenes.
 CELL_SIZE = 0.5
@@ -75,14 +85,24 @@ def indoor_suites() -> list[Suite]:
 
 
 def register_indoor_suites() -> list[str]:
-    """Add the five indoor suites to the registry (again is a no-op); their names."""
+    """Add the five indoor suites and ``scene:PATH`` to the registry (again is a no-op);
+    the suites' names."""
     known = set(list_suites())
     names = []
     for suite in indoor_suites():
         if suite.name not in known:
             register_suite(suite)
         names.append(suite.name)
+    if SCENE_PREFIX not in list_prefixes():
+        register_prefix(SCENE_PREFIX, _scene_file_suite, "scene:PATH")
     return names
+
+
+def _scene_file_suite(path: str) -> Suite:
+    try:
+        return scene_suite(path)
+    except SceneError as exc:
+        raise UnknownSuiteError(str(exc)) from None
 
 
 def scene_episodes(scene: Scene) -> EpisodeSource:

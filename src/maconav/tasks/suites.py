@@ -1,5 +1,8 @@
-"""The suites registry: named families of seeded episodes.
+"""The suites: named families of seeded episodes, all registered.
 
+This module defines the MiniGrid suites (BabyAI, ``chain-*``, ``hazard-*``) and
+``babyai:<env id>``, and loads the indoor ones of ``maconav.scenes.suites``
+(``indoor-*``, ``scene:PATH``) into the registry of :mod:`maconav.tasks.registry`.
 Episode ``i`` of a suite uses seed ``seed_offset + i``.
 
 >>> get_suite("chain-3").name
@@ -11,76 +14,30 @@ Episode ``i`` of a suite uses seed ``seed_offset + i``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import gymnasium as gym
 import minigrid  # noqa: F401  (registers the BabyAI environments)
 from minigrid.minigrid_env import MiniGridEnv
 
-from maconav.robots.minigrid import MiniGridRobot, UnsupportedMissionError
+from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.robots.perception import PerceptionNoise
+from maconav.scenes.suites import SCENE_PREFIX, register_indoor_suites
 from maconav.tasks.hazards import HazardLevel
 from maconav.tasks.levels import ChainLevel
+from maconav.tasks.registry import (
+    Suite,
+    UnknownSuiteError,
+    get_suite,
+    list_suites,
+    register_prefix,
+    register_suite,
+)
+
+__all__ = ["BABYAI_PREFIX", "SCENE_PREFIX", "Suite", "UnknownSuiteError", "get_suite",
+           "list_suites", "register_suite"]
 
 BABYAI_PREFIX = "babyai:"
-SCENE_PREFIX = "scene:"
 _PROBE_SEEDS = (0, 1, 2)
-
-
-class UnknownSuiteError(KeyError):
-    """A suite name that the registry does not know."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
-
-
-@dataclass(frozen=True)
-class Suite:
-    """A named, seeded family of MiniGrid episodes."""
-
-    name: str
-    description: str
-    make_env: Callable[[], MiniGridEnv]
-    cell_size: float = 1.0
-    noise: PerceptionNoise | None = None
-
-    def make_robot(self, seed: int, include_rgb: bool = False) -> MiniGridRobot:
-        return MiniGridRobot(self.make_env(), seed=seed, cell_size=self.cell_size,
-                             include_rgb=include_rgb, noise=self.noise)
-
-    def seeds(self, episodes: int, seed_offset: int = 0) -> list[int]:
-        if episodes < 0 or seed_offset < 0:
-            raise ValueError("episodes and seed offset must be non-negative")
-        return [seed_offset + i for i in range(episodes)]
-
-
-_REGISTRY: dict[str, Suite] = {}
-
-
-def register_suite(suite: Suite) -> Suite:
-    if suite.name in _REGISTRY:
-        raise ValueError(f"suite {suite.name!r} is already registered")
-    _REGISTRY[suite.name] = suite
-    return suite
-
-
-def list_suites() -> list[str]:
-    _load_scene_suites()
-    return list(_REGISTRY)
-
-
-_scenes_loaded = False
-
-
-def _load_scene_suites() -> None:
-    """The indoor suites, registered on first use: ``maconav.scenes`` imports this module,
-    so registering them at import time would be circular."""
-    global _scenes_loaded
-    if not _scenes_loaded:
-        _scenes_loaded = True
-        from maconav.scenes.suites import register_indoor_suites
-
-        register_indoor_suites()
 
 
 def _babyai_env(env_id: str) -> Callable[[], MiniGridEnv]:
@@ -90,6 +47,7 @@ def _babyai_env(env_id: str) -> Callable[[], MiniGridEnv]:
 
 
 def _babyai_suite(env_id: str) -> Suite:
+    """``babyai:<env id>``: any go-to BabyAI level."""
     if env_id not in gym.registry or not env_id.startswith("BabyAI-"):
         raise UnknownSuiteError(
             f"unknown BabyAI level {env_id!r}: expected a registered id like "
@@ -103,27 +61,6 @@ def _babyai_suite(env_id: str) -> Suite:
         except UnsupportedMissionError as exc:
             raise UnsupportedMissionError(f"{env_id}: {exc}") from None
     return suite
-
-
-def get_suite(name: str) -> Suite:
-    """Look a suite up by name; ``babyai:<env id>`` works for any go-to BabyAI level and
-    ``scene:PATH`` for a scene file (docs/scenes.md)."""
-    _load_scene_suites()
-    if name in _REGISTRY:
-        return _REGISTRY[name]
-    if name.startswith(BABYAI_PREFIX):
-        return _babyai_suite(name[len(BABYAI_PREFIX):])
-    if name.startswith(SCENE_PREFIX):
-        from maconav.scenes.format import SceneError
-        from maconav.scenes.suites import scene_suite
-
-        try:
-            return scene_suite(name[len(SCENE_PREFIX):])
-        except SceneError as exc:
-            raise UnknownSuiteError(str(exc)) from None
-    known = ", ".join(sorted(_REGISTRY))
-    raise UnknownSuiteError(f"unknown suite {name!r}; known suites: {known}, "
-                            "babyai:<env id> or scene:PATH")
 
 
 register_suite(Suite("babyai-gotoseq", "BabyAI-GoToSeq-v0: sequences of go-to clauses, 3×3 rooms",
@@ -141,3 +78,5 @@ register_suite(Suite("hazard-mixed", "glass doorways, glare decoys, dead ends an
                      "noise; 3 ordered targets",
                      lambda: HazardLevel(num_targets=3, glass_panes=2, decoys=2, dead_ends=2),
                      noise=PerceptionNoise(missed=0.1, hallucinated=0.002, wrong_colour=0.03)))
+register_prefix(BABYAI_PREFIX, _babyai_suite, "babyai:<env id>")
+register_indoor_suites()
