@@ -47,8 +47,9 @@ class Direction(str, Enum):
     BACK = "back"
     LEFT = "left"
 
+    # the paper's i; it shadows str.index on purpose (a Direction is a str for JSON)
     @property
-    def index(self) -> int:
+    def index(self) -> int:  # type: ignore[override]
         return _DIRECTION_ORDER.index(self)
 
     @property

@@ -379,7 +379,7 @@ class MapExecutor:
                         parent[nxt] = (state, action)
                         queue.append(nxt)
             return dist, parent
-        heap = [(0, 0, start)]
+        heap: list[tuple[float, int, State]] = [(0, 0, start)]
         order = 0
         done: set[State] = set()
         while heap:

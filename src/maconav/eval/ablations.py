@@ -261,9 +261,9 @@ def _baseline(module: str, llm: bool) -> NavigatorFactory:
 
         build = import_module(f"maconav.agents.baselines.{module}").build
         if not llm:
-            return build(step, budget=config.master)  # type: ignore[no-any-return]
+            return build(step, budget=config.master)
         assert runtime is not None, "the harness checks requires_llm before building"
-        return build(step, backend=runtime.backends["planner"],  # type: ignore[no-any-return]
+        return build(step, backend=runtime.backends["planner"],
                      ledger=runtime.ledger, max_reasks=runtime.config.max_reasks,
                      decoding=Decoding(temperature=runtime.config.temperature,
                                        max_tokens=runtime.config.max_tokens),

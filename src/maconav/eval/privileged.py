@@ -20,11 +20,12 @@ from collections.abc import Callable
 from functools import partial
 
 from minigrid.envs.babyai.core.verifier import GoToInstr, Instr, ObjDesc
+from minigrid.minigrid_env import MiniGridEnv
 from minigrid.utils.baby_ai_bot import BabyAIBot
 
 from maconav.agents.baselines.base import EpisodeLog
 from maconav.robots.base import Robot
-from maconav.robots.minigrid import MiniGridRobot, OrderedInstr
+from maconav.robots.minigrid import MiniGridRobot, OrderedInstr, mission_instr
 from maconav.types import Action, EpisodeRecord, OutcomeStatus, SceneDescription, TraceEvent
 
 
@@ -32,22 +33,22 @@ class PrivilegedError(RuntimeError):
     """The bot cannot run here (not a MiniGrid robot, or an instruction it cannot parse)."""
 
 
-def _bot(env: object, instrs: Instr) -> BabyAIBot:
+def _bot(env: MiniGridEnv, instrs: Instr) -> BabyAIBot:
     """The bot for ``instrs``. BabyAI's own trees (Before/After/And of go-to) it parses
     itself; an ordered chain is stacked the way the bot stacks ``BeforeInstr``: the
     last clause first, each earlier one on top."""
-    unwrapped = env.unwrapped  # type: ignore[attr-defined]
     if not isinstance(instrs, OrderedInstr):
         return BabyAIBot(env)
     clauses = instrs.instrs
     if not all(isinstance(c, GoToInstr) and isinstance(c.desc, ObjDesc) for c in clauses):
         raise PrivilegedError("the BabyAI bot only follows go-to clauses on BabyAI object "
                               "descriptions; this suite has others (hazard targets, regions)")
-    unwrapped.instrs = clauses[-1]
+    # the bot reads the mission from env.instrs, which MiniGrid's types do not declare
+    env.instrs = clauses[-1]  # type: ignore[attr-defined]
     try:
         bot = BabyAIBot(env)
     finally:
-        unwrapped.instrs = instrs
+        env.instrs = instrs  # type: ignore[attr-defined]
     for clause in reversed(clauses[:-1]):
         bot._process_instr(clause)  # noqa: SLF001 - how the bot stacks BeforeInstr
     return bot
@@ -63,9 +64,9 @@ class BabyAIBotNavigator:
                     on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
         if not isinstance(robot, MiniGridRobot):
             raise PrivilegedError("the BabyAI bot needs a MiniGrid robot (it reads the grid)")
-        env = robot.env.unwrapped
+        env = robot.env
         try:
-            bot = _bot(robot.env, env.instrs)
+            bot = _bot(env, mission_instr(env))
         except AssertionError as exc:  # the bot's parser: "unknown instruction type"
             raise PrivilegedError(f"the BabyAI bot cannot follow this instruction: {exc}") \
                 from None

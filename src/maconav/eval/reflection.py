@@ -78,7 +78,7 @@ def reflection_counts(record: EpisodeRecord, judge: MiniGridJudge) -> Reflection
             relevant += hazard is not None and (event.cause or "").startswith(hazard)
     reached = judge.progress.reached_at
     completed = sum(1 for k, t in first_trigger.items()
-                    if k < len(reached) and reached[k] is not None and reached[k] >= t)
+                    if (at := reached[k] if k < len(reached) else None) is not None and at >= t)
     return ReflectionCounts(
         flagged_steps=flagged, real_flags=real, triggered_subtasks=len(first_trigger),
         triggered_subtasks_completed=completed, retrievals=retrievals,

@@ -164,7 +164,7 @@ def replay(config: RunConfig, result: EpisodeResult,
     the last frame)."""
     with get_suite(config.suite).make_robot(result.seed) as robot:
         robot.reset()
-        env = robot.env.unwrapped
+        env = robot.env
 
         def frame() -> None:
             if on_frame is not None:

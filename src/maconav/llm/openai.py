@@ -212,10 +212,13 @@ class OpenAICompatibleClient:
             # upcoming_sleep is the wait just computed: tenacity >= 8.3 waits, then stops.
             return self._clock() - start + state.upcoming_sleep > policy.time_budget_s
 
+        out_of_attempts = tenacity.stop_after_attempt(policy.max_attempts)
+
+        def stop(state: tenacity.RetryCallState) -> bool:
+            return out_of_attempts(state) or over_budget(state)
+
         retrying = tenacity.Retrying(
-            retry=tenacity.retry_if_exception_type(_Retryable), wait=self._wait,
-            stop=tenacity.stop_any(tenacity.stop_after_attempt(policy.max_attempts),
-                                   over_budget),
+            retry=tenacity.retry_if_exception_type(_Retryable), wait=self._wait, stop=stop,
             sleep=self._sleep, before_sleep=_log_retry)
         try:
             for attempt in retrying:
@@ -292,7 +295,9 @@ class OpenAICompatibleClient:
     def _reply(self, request: ChatRequest, data: Any, latency: float) -> ChatReply:
         choices = data.get("choices") if isinstance(data, dict) else None
         choice = choices[0] if isinstance(choices, list) and choices else None
-        message = choice.get("message") if isinstance(choice, dict) else None
+        if not isinstance(choice, dict):
+            choice = {}
+        message = choice.get("message")
         if not isinstance(message, dict):
             raise InvalidReplyError("the reply has no choices[0].message",
                                     json.dumps(data)[:_MAX_QUOTED])

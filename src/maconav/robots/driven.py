@@ -69,7 +69,7 @@ class DrivenRobot:
 
     def pose(self) -> Pose:
         self._require_reset()
-        return self.client.pose()  # type: ignore[no-any-return]
+        return self.client.pose()
 
     def observe(self) -> Views:
         """Four cardinal views from the view source (no navigation step consumed)."""

@@ -122,6 +122,16 @@ def check_navigable(env: MiniGridEnv) -> None:
             )
 
 
+def mission_instr(env: MiniGridEnv) -> Instr:
+    """The BabyAI instruction tree of ``env`` (``env.instrs``: every BabyAI level and scene
+    sets it in ``gen_mission``, though MiniGrid's base class does not declare it)."""
+    instrs = getattr(env, "instrs", None)
+    if not isinstance(instrs, Instr):
+        raise UnsupportedMissionError(
+            f"{type(env).__name__} has no BabyAI instruction tree (env.instrs)")
+    return instrs
+
+
 class MiniGridJudge:
     """Privileged view of one MiniGrid episode: progress, success, positions."""
 
@@ -129,14 +139,14 @@ class MiniGridJudge:
         self.env = env
         self.cell_size = cell_size
         self.stop_required = stop_required
-        groups = goto_groups(env.instrs)
+        groups = goto_groups(mission_instr(env))
         self.key_points = [
             KeyPoint(phrase=instr.surface(env), group=g,
                      cells=[self._metres(p) for p in instr.desc.obj_poss])
             for g, group in enumerate(groups) for instr in group
         ]
         self.progress = OrderedProgress(self.key_points)
-        self.start_pos = tuple(int(v) for v in env.agent_pos)
+        self.start_pos = (int(env.agent_pos[0]), int(env.agent_pos[1]))
         self.start_dir = int(env.agent_dir)
         self.positions = [self._metres(env.agent_pos)]
         #: grid cell and MiniGrid heading before action t+1 (index t), and after the last

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -212,7 +212,7 @@ class ClosedLoopDriver:
                 pass
             raise
 
-    def _ticks(self):
+    def _ticks(self) -> Iterator[None]:
         """Yield once per period on a deadline schedule (sleeps, never spins)."""
         next_tick = self.clock()
         while True:

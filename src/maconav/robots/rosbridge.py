@@ -145,7 +145,7 @@ class RosbridgeClient:
         frame_timeout_s: float = 3.0,
     ) -> None:
         try:
-            import roslibpy  # type: ignore[import-untyped]
+            import roslibpy
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise RobotError("the rosbridge adapter needs roslibpy: "
                              "pip install 'maconav[limo]'") from exc

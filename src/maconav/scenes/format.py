@@ -35,8 +35,9 @@ import difflib
 import json
 import re
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 
@@ -49,7 +50,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-FORMAT_NAME = "maconav-scene"
+FORMAT_NAME: Final = "maconav-scene"
 FORMAT_VERSION = 1
 PLAN_LEGEND: dict[str, str] = {
     "#": "wall", ".": "floor", "+": "doorway", "D": "door", "G": "glass door", "W": "window",
@@ -76,7 +77,7 @@ def rect_cells(rect: Rect) -> list[Cell]:
     return [(x + i, y + j) for j in range(h) for i in range(w)]
 
 
-def _unknown(what: str, value: str, known: tuple[str, ...] | list[str]) -> ValueError:
+def _unknown(what: str, value: str, known: Sequence[str]) -> ValueError:
     """``unknown colour 'gren'; did you mean 'green'?`` (one line, no long lists)."""
     close = difflib.get_close_matches(value, list(known), n=2, cutoff=0.6)
     hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else \

@@ -152,10 +152,10 @@ def _waypoints(rng: Rng, m: SceneMap, path: list[Cell], target: str,
                 out.append((KeyPointSpec(ref=ref, kind="region", phrase=phrase.phrase(),
                                          cells=m.region_cells(ref)), rng.choice(DOOR_VERBS)))
     for region in m.scene.regions:
-        cells = set(region.cells())
-        if origin not in cells and cells & set(path[1:-1]):
+        inside = set(region.cells())
+        if origin not in inside and inside & set(path[1:-1]):
             out.append((KeyPointSpec(ref=f"region:{region.name}", kind="region",
-                                     phrase=f"the {region.name}", cells=sorted(cells)),
+                                     phrase=f"the {region.name}", cells=sorted(inside)),
                         rng.choice(AISLE_VERBS)))
     return out
 

@@ -46,7 +46,7 @@ class SceneProgress(OrderedProgress):
         super().__init__(key_points)
         self._inside = [getattr(k, "kind", "object") == "region" for k in key_points]
 
-    def update(self, front: Cell, t: int, here: Cell | None = None) -> None:  # type: ignore[override]
+    def update(self, front: Cell, t: int, here: Cell | None = None) -> None:
         while not self.complete:
             group = self.groups[self._group]
             pending = [i for i, k in enumerate(self.key_points)
@@ -72,7 +72,7 @@ class SceneJudge(MiniGridJudge):
                           cells=[self._metres(c) for c in k.cells])
             for g, k in enumerate(episode.key_points)
         ]
-        self.progress = SceneProgress(self.key_points)  # type: ignore[arg-type]
+        self.progress = SceneProgress(self.key_points)
 
     def after_env_step(self, verifier_status: str) -> None:
         t = len(self.actions) + 1

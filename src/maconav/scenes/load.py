@@ -94,7 +94,7 @@ class SceneGoal(GoToInstr):
     def __init__(self, key_point: KeyPointSpec) -> None:
         Instr.__init__(self)
         self.lastStepMatch = False
-        self.desc = _TargetDesc(key_point)  # type: ignore[assignment]
+        self.desc = _TargetDesc(key_point)
         self.inside = key_point.kind == "region"
         self.cells = {tuple(c) for c in key_point.cells}
 
@@ -104,7 +104,9 @@ class SceneGoal(GoToInstr):
     def reset_verifier(self, env: MiniGridEnv) -> None:
         self.env = env
 
-    def verify_action(self, action: int) -> str:
+    # minigrid declares ActionInstr.verify_action() without the action that its own
+    # verify() passes (and GoToInstr takes): the third-party signature is wrong
+    def verify_action(self, action: int) -> str:  # type: ignore[override]
         cell = self.env.agent_pos if self.inside else self.env.front_pos
         return "success" if (int(cell[0]), int(cell[1])) in self.cells else "continue"
 
@@ -132,14 +134,16 @@ class SceneEnv(MiniGridEnv):
         episode = self.episode
         assert episode is not None, "reset() builds the episode first"
         self.grid = build_grid(episode.scene)
-        self.agent_pos = tuple(episode.start.at)
+        self.agent_pos = episode.start.at
         self.agent_dir = episode.start.direction
         self.mission = episode.instruction
         self.instrs = OrderedInstr([SceneGoal(k) for k in episode.key_points],
                                    episode.instruction)
         self.instrs.reset_verifier(self)
 
-    def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    # MiniGridEnv subclasses the unparameterised gym.Env, so its step takes the bare type
+    # variable ActType; MiniGrid's actions are ints
+    def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         obs, reward, terminated, truncated, info = super().step(action)
         if self.instrs.verify(action) == "success":
             terminated, reward = True, self._reward()

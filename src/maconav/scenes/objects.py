@@ -435,7 +435,7 @@ class SceneThing(WorldObj):
                  state: str | None = None, object_id: str | None = None) -> None:
         info = category(category_name)
         self.type = category_name
-        self.color = color  # type: ignore[assignment]
+        self.color = color  # type: ignore[assignment]  # None: a colourless category
         self.material = material
         self.state = state
         self.object_id = object_id
@@ -455,9 +455,10 @@ class SceneThing(WorldObj):
         state = states.index(self.state) + 1 if self.state in states else 0
         return (TYPE_BASE + _INDEX[self.type], _COLOUR_INDEX.get(self.color or "", 99), state)
 
-    def render(self, img: np.ndarray) -> None:
+    def render(self, img: np.ndarray) -> np.ndarray:
         rgb = np.array(PALETTE.get(self.color or "", (150, 150, 150)))
         CATEGORIES[self.type].glyph(img, rgb, self.state)
+        return img
 
 
 class Window(WorldObj):
@@ -476,11 +477,12 @@ class Window(WorldObj):
     def encode(self) -> tuple[int, int, int]:
         return (WINDOW_TYPE, 0, 0)
 
-    def render(self, img: np.ndarray) -> None:
+    def render(self, img: np.ndarray) -> np.ndarray:
         fill_coords(img, point_in_rect(0, 1, 0, 1), (95, 125, 145))
         fill_coords(img, point_in_rect(0.1, 0.9, 0.1, 0.9), _GLASS)
         fill_coords(img, point_in_rect(0.47, 0.53, 0.1, 0.9), (95, 125, 145))
         fill_coords(img, point_in_line(0.2, 0.75, 0.4, 0.25, 0.03), _WHITE)
+        return img
 
 
 class VoidCell(Wall):
@@ -492,8 +494,9 @@ class VoidCell(Wall):
     def encode(self) -> tuple[int, int, int]:
         return (VOID_TYPE, 0, 0)
 
-    def render(self, img: np.ndarray) -> None:
+    def render(self, img: np.ndarray) -> np.ndarray:
         fill_coords(img, point_in_rect(0, 1, 0, 1), (22, 22, 26))
+        return img
 
 
 class SceneDoor(Door):
@@ -502,7 +505,7 @@ class SceneDoor(Door):
     def __init__(self, glass: bool = False, color: str = "brown", is_open: bool = False) -> None:
         super().__init__("grey", is_open=is_open, is_locked=False)
         self.glass = glass
-        self.color = color  # type: ignore[assignment]
+        self.color = color
 
     def see_behind(self) -> bool:
         return self.glass or self.is_open
@@ -511,13 +514,13 @@ class SceneDoor(Door):
         return (DOOR_TYPE, _COLOUR_INDEX.get(self.color, 99),
                 (0 if self.is_open else 1) + (2 if self.glass else 0))
 
-    def render(self, img: np.ndarray) -> None:
+    def render(self, img: np.ndarray) -> np.ndarray:
         frame = np.array(PALETTE.get(self.color, (150, 150, 150)))
         if self.is_open:
             fill_coords(img, point_in_rect(0.86, 1.0, 0.0, 1.0), frame)
             if self.glass:
                 fill_coords(img, point_in_rect(0.9, 0.97, 0.04, 0.96), _GLASS)
-            return
+            return img
         fill_coords(img, point_in_rect(0, 1, 0, 1), frame)
         if self.glass:
             fill_coords(img, point_in_rect(0.08, 0.92, 0.08, 0.92), _GLASS)
@@ -525,3 +528,4 @@ class SceneDoor(Door):
         else:
             fill_coords(img, point_in_rect(0.08, 0.92, 0.08, 0.92), _dark(frame, 0.7))
             fill_coords(img, point_in_circle(0.76, 0.52, 0.07), (230, 200, 90))
+        return img

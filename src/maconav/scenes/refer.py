@@ -144,7 +144,7 @@ def candidate_refs(m: SceneMap, object_id: str) -> list[ObjectRef]:
         for relation, anchors in relations:
             for in_room in (None, room):
                 out.append(ObjectRef(obj.category, relation=relation, anchors=anchors,
-                                     room=in_room, **attr))  # type: ignore[arg-type]
+                                     room=in_room, **attr))
         out.append(ObjectRef(obj.category, room=room, **attr))  # type: ignore[arg-type]
     return list(dict.fromkeys(out))
 

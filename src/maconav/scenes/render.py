@@ -43,7 +43,8 @@ def render_episode(episode: Episode, tile: int = 24, caption: bool = True) -> Im
     """The episode's scene from above, key points numbered in instruction order."""
     env = SceneEnv(episode)
     env.reset(seed=episode.seed or 0)
-    frame = env.grid.render(tile, agent_pos=env.agent_pos, agent_dir=env.agent_dir)
+    frame = env.grid.render(tile, agent_pos=(int(env.agent_pos[0]), int(env.agent_pos[1])),
+                            agent_dir=env.agent_dir)
     scene, m = episode.scene, env.scene_map
     assert m is not None
     types = {r.name: r.type for r in scene.rooms}

@@ -44,9 +44,10 @@ class GlassPane(Wall):
     def see_behind(self) -> bool:
         return True
 
-    def render(self, img: np.ndarray) -> None:
+    def render(self, img: np.ndarray) -> np.ndarray:
         fill_coords(img, point_in_rect(0, 1, 0, 1), np.array([170, 220, 240]))
         fill_coords(img, point_in_rect(0.45, 0.55, 0, 1), np.array([90, 150, 190]))
+        return img
 
 
 class HazardLevel(ChainLevel):
@@ -110,7 +111,7 @@ class HazardLevel(ChainLevel):
                 if edge not in on_route:
                     on_route.append(edge)
         rest = [d for d in doorways if d not in on_route]
-        self.np_random.shuffle(rest)  # type: ignore[arg-type]
+        self.np_random.shuffle(rest)
         open_edges = set(doorways)
         for edge in on_route + rest:
             if len(self.glass_cells) >= self.glass_panes:

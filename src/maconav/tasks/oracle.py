@@ -79,7 +79,7 @@ class Oracle:
         gi = 0
         while gi < len(self.groups):
             mask = sum(1 << bit for bit, kp in enumerate(self.members[gi])
-                       if self.reached_at[kp] is not None and self.reached_at[kp] <= t)
+                       if (at := self.reached_at[kp]) is not None and at <= t)
             if mask != (1 << len(self.members[gi])) - 1:
                 return gi, mask
             gi += 1
@@ -119,16 +119,18 @@ class Oracle:
     def plan(self, pose: tuple[int, int, int], t: int) -> list[Action]:
         """A shortest action list (Stop included) that completes the mission from a grid
         pose (x, y, MiniGrid heading) with the progress reached after ``t`` actions."""
-        start = (*pose, *self.progress_at(t))
+        start: tuple[int, ...] = (*pose, *self.progress_at(t))
         parent: dict[tuple[int, ...], tuple[tuple[int, ...], Action] | None] = {start: None}
         queue = deque([start])
         while queue:
             state = queue.popleft()
             if state[3] == len(self.groups):
                 actions = [Action.STOP]
-                while parent[state] is not None:
-                    state, action = parent[state]  # type: ignore[misc]
+                back = parent[state]
+                while back is not None:
+                    state, action = back
                     actions.append(action)
+                    back = parent[state]
                 return actions[::-1]
             for action in _MOVES:
                 nxt = self.step(state, action)

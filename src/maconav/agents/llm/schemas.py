@@ -33,4 +33,4 @@ class Answer(BaseModel):
 
 def one_of(values: Sequence[Any]) -> Any:
     """``Literal[values...]`` (a JSON-schema ``enum``); ``Literal[-1]`` when empty."""
-    return Literal[tuple(values) or (NOTHING,)]  # type: ignore[valid-type]
+    return Literal[tuple(values) or (NOTHING,)]

@@ -28,7 +28,7 @@ import struct
 from collections import Counter
 from dataclasses import dataclass, field, fields
 from enum import IntEnum, IntFlag
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 HEADER = 0x55
 LENGTH = 0x0E
@@ -142,8 +142,8 @@ class _Motion(Frame):
     steering_mrad: int = 0
 
     @classmethod
-    def from_si(cls, linear_mps: float = 0.0, angular_radps: float = 0.0,
-                lateral_mps: float = 0.0, steering_rad: float = 0.0):
+    def from_si(cls: type[_M], linear_mps: float = 0.0, angular_radps: float = 0.0,
+                lateral_mps: float = 0.0, steering_rad: float = 0.0) -> _M:
         """Rounded to the wire resolution and clamped to int16."""
         return cls(_clamp(linear_mps * 1000, INT16), _clamp(angular_radps * 1000, INT16),
                    _clamp(lateral_mps * 1000, INT16), _clamp(steering_rad * 1000, INT16))
@@ -167,6 +167,9 @@ class _Motion(Frame):
     @property
     def is_zero(self) -> bool:
         return self.linear_mmps == self.angular_mradps == self.lateral_mmps == 0
+
+
+_M = TypeVar("_M", bound=_Motion)
 
 
 @dataclass(frozen=True)

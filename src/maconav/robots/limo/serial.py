@@ -269,7 +269,7 @@ class LimoSerialClient:
         if not required:
             entry = self.latest(FrameId.SYSTEM_STATE)
             return entry[0] if entry else None
-        return self.fresh(FrameId.SYSTEM_STATE)  # type: ignore[no-any-return]
+        return self.fresh(FrameId.SYSTEM_STATE)
 
     def motion_mode(self) -> MotionMode:
         state = self.system_state()

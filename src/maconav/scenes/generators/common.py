@@ -11,6 +11,7 @@ connected and every object reachable, so a finished scene always validates.
 
 from __future__ import annotations
 
+import builtins
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -61,7 +62,7 @@ class Rng:
             out[i], out[j] = out[j], out[i]
         return out
 
-    def sample(self, items: Sequence[T], k: int) -> list[T]:
+    def sample(self, items: Sequence[T], k: builtins.int) -> list[T]:
         return self.shuffled(items)[:k]
 
 
@@ -338,7 +339,7 @@ class Builder:
         for y in sorted({c[1] for c in free}):
             xs = sorted(x for x, yy in free if yy == y)
             run = [xs[0]]
-            for x in xs[1:] + [None]:  # type: ignore[list-item]
+            for x in xs[1:] + [None]:
                 if x is not None and x == run[-1] + 1:
                     run.append(x)
                     continue
