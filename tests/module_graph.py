@@ -18,6 +18,7 @@ from __future__ import annotations
 import ast
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import networkx as nx
@@ -81,12 +82,12 @@ def _literal_head(node: ast.expr, module: str) -> tuple[str, bool] | None:
 
 
 class _Collector(ast.NodeVisitor):
-    def __init__(self, module: str, package: str) -> None:
-        self.module, self.package = module, package
+    def __init__(self, module: str, package: str, type_checking: bool) -> None:
+        self.module, self.package, self.type_checking = module, package, type_checking
         self.found: list[Import] = []
 
     def visit_If(self, node: ast.If) -> None:
-        if _is_type_checking(node.test):
+        if _is_type_checking(node.test) and not self.type_checking:
             for child in node.orelse:
                 self.visit(child)
             return
@@ -113,12 +114,21 @@ class _Collector(ast.NodeVisitor):
         self.generic_visit(node)
 
 
-def imports(source: str, module: str, is_package: bool = False) -> list[Import]:
-    """Every import in ``source`` read as the module ``module`` (TYPE_CHECKING blocks out).
-    A target ending in ``*`` is a computed name under that literal prefix."""
-    collector = _Collector(module, module if is_package else module.rpartition(".")[0])
+def imports(source: str, module: str, is_package: bool = False,
+            type_checking: bool = False) -> list[Import]:
+    """Every import in ``source`` read as the module ``module`` (``if TYPE_CHECKING:``
+    blocks only with ``type_checking``). A target ending in ``*`` is a computed name
+    under that literal prefix."""
+    return list(_imports(source, module, is_package, type_checking))
+
+
+@cache
+def _imports(source: str, module: str, is_package: bool,
+             type_checking: bool) -> tuple[Import, ...]:
+    collector = _Collector(module, module if is_package else module.rpartition(".")[0],
+                           type_checking)
     collector.visit(ast.parse(source))
-    return collector.found
+    return tuple(collector.found)
 
 
 def internal_targets(imp: Import, modules: set[str]) -> Iterator[str]:
@@ -134,23 +144,28 @@ def internal_targets(imp: Import, modules: set[str]) -> Iterator[str]:
         yield imp.base  # a name read from the module or package ``base``
 
 
-def graph_of(sources: dict[str, tuple[str, bool]]) -> nx.DiGraph:
+def graph_of(sources: dict[str, tuple[str, bool]], type_checking: bool = False) -> nx.DiGraph:
     """The import graph of modules given as name → (source, is_package); each edge keeps
     the line of its first import."""
     graph = nx.DiGraph()
     graph.add_nodes_from(sources)
     for module, (source, is_package) in sources.items():
-        for imp in imports(source, module, is_package):
+        for imp in imports(source, module, is_package, type_checking):
             for target in internal_targets(imp, set(sources)):
                 if target != module and not graph.has_edge(module, target):
                     graph.add_edge(module, target, line=imp.line)
     return graph
 
 
-def sources() -> dict[str, tuple[str, bool]]:
-    """Every module of ``src/maconav``: name → (source, is_package)."""
+@cache
+def _sources() -> dict[str, tuple[str, bool]]:
     return {name: (path.read_text(encoding="utf-8"), path.name == "__init__.py")
             for name, path in module_paths().items()}
+
+
+def sources() -> dict[str, tuple[str, bool]]:
+    """Every module of ``src/maconav``: name → (source, is_package)."""
+    return dict(_sources())
 
 
 def import_graph() -> nx.DiGraph:
@@ -179,21 +194,8 @@ def with_parents(modules: set[str]) -> set[str]:
     return out
 
 
-def closure(graph: nx.DiGraph, roots: set[str]) -> set[str]:
-    """Every maconav module that importing ``roots`` can load (their packages too)."""
-    seen: set[str] = set()
-    todo = with_parents(roots)
-    while todo:
-        module = todo.pop()
-        if module in seen or module not in graph:
-            continue
-        seen.add(module)
-        todo |= with_parents(set(graph.successors(module))) - seen
-    return seen
-
-
-def external_imports(source: str, module: str, is_package: bool,
-                     modules: set[str]) -> list[Import]:
+def external_imports(source: str, module: str, is_package: bool, modules: set[str],
+                     type_checking: bool = False) -> list[Import]:
     """The imports of one module that name no maconav module (third-party, stdlib)."""
-    return [imp for imp in imports(source, module, is_package)
+    return [imp for imp in imports(source, module, is_package, type_checking)
             if not any(internal_targets(imp, modules))]

@@ -1,104 +1,93 @@
-"""The boundary that keeps results honest (DESIGN.md): agents, the Master and the map never
-import ground truth (tasks/, eval/), the simulator (minigrid, gymnasium) or a robot adapter.
+"""The boundary that keeps results honest (DESIGN.md): agents, the Master, the map, the
+experience store, the LLM layer and the phrase grammar never load ground truth (tasks/,
+scenes/, eval/), the simulator (minigrid, gymnasium) or a robot adapter, directly or
+through anything they import.
 
-The check parses source with ``ast``, so imports inside functions, under ``if
-TYPE_CHECKING:``, relative imports and ``importlib.import_module("...")`` calls all count.
+The check reads source with ``ast`` (``tests/module_graph.py``) and follows imports
+transitively: imports inside functions, under ``if TYPE_CHECKING:``, relative imports and
+``importlib.import_module("...")`` calls all count, and so does every package whose
+``__init__`` runs on the way. Only ``maconav.robots.base`` of the robots may be loaded.
 """
 
 from __future__ import annotations
 
-import ast
-from pathlib import Path
+from collections import deque
 
 import pytest
+from module_graph import external_imports, graph_of, sources, with_parents
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "maconav"
 FORBIDDEN_ROOTS = ("maconav.tasks", "maconav.eval", "maconav.scenes", "minigrid", "gymnasium",
                    "gym")
 ROBOTS = "maconav.robots"
 ALLOWED_ROBOT_MODULES = {"maconav.robots", "maconav.robots.base"}
+#: the agents' side: these modules and packages (a module or a package: experience)
+GUARDED = ("maconav.agents", "maconav.master", "maconav.map", "maconav.experience",
+           "maconav.llm", "maconav.phrases", "maconav.vocabulary")
 
 
-def guarded_modules() -> list[Path]:
-    agents = sorted((SRC / "agents").rglob("*.py"))
-    return [*agents, SRC / "master.py", SRC / "map.py", SRC / "phrases.py", SRC / "vocabulary.py"]
+def guarded_modules(modules: set[str] | None = None) -> set[str]:
+    names = set(sources()) if modules is None else modules
+    return {m for m in names if any(m == g or m.startswith(g + ".") for g in GUARDED)}
 
 
-def module_name(path: Path) -> str:
-    parts = list(path.relative_to(SRC.parent).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
-def robots_exports() -> set[str]:
-    """Names the ``maconav.robots`` package itself defines (its ``__all__``)."""
-    tree = ast.parse((SRC / "robots" / "__init__.py").read_text(encoding="utf-8"))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(
-                isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets):
-            return {ast.literal_eval(e) for e in node.value.elts}  # type: ignore[attr-defined]
-    return set()
-
-
-def _resolve(module: str | None, level: int, package: str) -> str:
-    if level == 0:
-        return module or ""
-    base = package.split(".")
-    base = base[: len(base) - (level - 1)] if level > 1 else base
-    return ".".join([*base, module] if module else base)
+def _under(name: str, root: str) -> bool:
+    return name == root or name.startswith(root + ".")
 
 
 def _bad(name: str) -> bool:
-    if any(name == root or name.startswith(root + ".") for root in FORBIDDEN_ROOTS):
+    """A module (or a name imported from one) the agents' side must never load."""
+    if any(_under(name, root) for root in FORBIDDEN_ROOTS):
         return True
-    if name == ROBOTS or name.startswith(ROBOTS + "."):
-        # maconav.robots.base and names imported from it are fine; any other module is not
-        return name not in ALLOWED_ROBOT_MODULES and not name.startswith(ROBOTS + ".base.")
+    if _under(name, ROBOTS):
+        return name not in ALLOWED_ROBOT_MODULES and not _under(name, ROBOTS + ".base")
     return False
 
 
-def violations(source: str, module: str, is_package: bool = False) -> list[str]:
-    """Every forbidden import in ``source`` (as the module ``module``), with line numbers."""
-    package = module if is_package else module.rpartition(".")[0]
-    exports = robots_exports()
+def violations_in(modules: dict[str, tuple[str, bool]], roots: set[str]) -> list[str]:
+    """Every forbidden module or third-party import that loading ``roots`` reaches, each
+    with the chain of imports that reaches it (breadth first: a shortest one)."""
+    graph = graph_of(modules, type_checking=True)
+    names = set(modules)
+    chain = {m: m for m in with_parents(roots) if m in names}
+    queue = deque(sorted(chain))
     found = []
-    for node in ast.walk(ast.parse(source)):
-        names: list[str] = []
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = _resolve(node.module, node.level, package)
-            names = [base]
-            for alias in node.names:
-                # `from maconav import tasks`, `from maconav.robots import minigrid`
-                if base == ROBOTS and alias.name in exports:
-                    continue
-                names.append(f"{base}.{alias.name}")
-        elif isinstance(node, ast.Call):
-            func = node.func
-            called = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
-            if called in ("import_module", "__import__") and node.args and isinstance(
-                    node.args[0], ast.Constant) and isinstance(node.args[0].value, str):
-                names = [node.args[0].value]
-        for name in names:
-            if _bad(name):
-                found.append(f"{module}:{node.lineno}: imports {name}")
+    while queue:
+        module = queue.popleft()
+        if _bad(module):
+            found.append(f"{chain[module]} (forbidden)")
+            continue  # what a forbidden module loads in turn is its own business
+        source, is_package = modules[module]
+        for imp in external_imports(source, module, is_package, names, type_checking=True):
+            target = imp.target.rstrip("*")
+            if _bad(target) or (imp.base is not None and _bad(imp.base)):
+                found.append(f"{chain[module]}:{imp.line} imports {imp.base or target}")
+        for nxt in sorted(graph.successors(module)):
+            # importing a.b.c runs a and a.b first (a forbidden module stands for itself)
+            for loaded in [nxt] if _bad(nxt) else sorted(with_parents({nxt})):
+                if loaded not in chain and loaded in names:
+                    chain[loaded] = f"{chain[module]}:{graph.edges[module, nxt]['line']} → " \
+                        + loaded
+                    queue.append(loaded)
     return found
 
 
+def violations(source: str, module: str, is_package: bool = False) -> list[str]:
+    """What ``source``, as the module ``module`` among the real ones, brings in."""
+    return violations_in({**sources(), module: (source, is_package)}, {module})
+
+
 def test_the_guarded_modules_exist() -> None:
-    names = [module_name(p) for p in guarded_modules()]
-    assert "maconav.master" in names and "maconav.map" in names
-    assert {"maconav.agents", "maconav.agents.execution", "maconav.agents.planning",
+    names = guarded_modules()
+    assert {"maconav.master", "maconav.map", "maconav.phrases", "maconav.vocabulary",
+            "maconav.agents", "maconav.agents.execution", "maconav.agents.planning",
             "maconav.agents.observation", "maconav.agents.reflection",
-            "maconav.agents.memory", "maconav.agents.protocols"} <= set(names)
+            "maconav.agents.memory", "maconav.agents.protocols", "maconav.llm",
+            "maconav.llm.openai"} <= names
+    assert any(_under(m, "maconav.experience") for m in names)
 
 
-@pytest.mark.parametrize("path", guarded_modules(), ids=lambda p: str(p.relative_to(SRC)))
-def test_agents_master_and_map_never_touch_ground_truth(path: Path) -> None:
-    found = violations(path.read_text(encoding="utf-8"), module_name(path),
-                       is_package=path.name == "__init__.py")
+def test_the_agents_side_never_loads_ground_truth_a_simulator_or_an_adapter() -> None:
+    found = violations_in(sources(), guarded_modules())
     assert not found, "\n".join(found)
 
 
@@ -160,8 +149,20 @@ def test_the_checker_allows_clean_imports(source: str) -> None:
 
 
 def test_the_checker_reports_where() -> None:
-    found = violations("import math\n\n\ndef f():\n    import minigrid\n", "maconav.map")
-    assert found == ["maconav.map:5: imports minigrid"]
+    found = violations("import math\n\n\ndef f():\n    import minigrid\n", "maconav.planted")
+    assert found == ["maconav.planted:5 imports minigrid"]
+
+
+def test_the_checker_follows_imports_transitively() -> None:
+    # the agent module itself is clean; a helper it imports reaches the simulator
+    modules = {**sources(),
+               "maconav.agents.planted": ("from maconav.helper import f", False),
+               "maconav.helper": ("\nfrom maconav.tasks.oracle import shortest_plan", False)}
+    assert violations_in(modules, {"maconav.agents.planted"}) == [
+        "maconav.agents.planted:1 → maconav.helper:2 → maconav.tasks.oracle (forbidden)"]
+    modules["maconav.helper"] = ("def f():\n    import gymnasium\n", False)
+    assert violations_in(modules, {"maconav.agents.planted"}) == [
+        "maconav.agents.planted:1 → maconav.helper:2 imports gymnasium"]
 
 
 def test_relative_imports_resolve_from_a_package_init() -> None:
@@ -169,3 +170,91 @@ def test_relative_imports_resolve_from_a_package_init() -> None:
     assert violations("from ..tasks import x", "maconav.agents", is_package=True)
     assert violations("from .execution import MapExecutor", "maconav.agents",
                       is_package=True) == []
+
+
+# --------------------------------------------------------------------------- the robot handed over
+
+
+def public_reach(obj: object, depth: int = 3) -> dict[str, object]:
+    """Every value reachable from ``obj`` through public attributes (``a.b.c``), by path."""
+    seen: dict[str, object] = {}
+    frontier: list[tuple[str, object]] = [("robot", obj)]
+    for _ in range(depth):
+        nxt = []
+        for path, value in frontier:
+            for name in dir(value):
+                if name.startswith("_"):
+                    continue
+                try:
+                    attr = getattr(value, name)
+                except Exception:  # a property that needs a reset robot, say
+                    continue
+                seen[f"{path}.{name}"] = attr
+                nxt.append((f"{path}.{name}", attr))
+        frontier = nxt
+    return seen
+
+
+@pytest.fixture
+def handed(monkeypatch: pytest.MonkeyPatch) -> list[object]:
+    """The robots the harness hands to the agents of the episodes run in the test."""
+    from maconav.eval.ablations import Ablation
+
+    got: list[object] = []
+    build = Ablation.navigator_for
+
+    class Recording:
+        def __init__(self, inner: object) -> None:
+            self.inner = inner
+
+        def run_episode(self, robot: object, *args: object, **kwargs: object) -> object:
+            got.append(robot)
+            return self.inner.run_episode(robot, *args, **kwargs)  # type: ignore[attr-defined]
+
+    def recording(self: Ablation, *args: object, **kwargs: object) -> object:
+        return Recording(build(self, *args, **kwargs))  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Ablation, "navigator_for", recording)
+    return got
+
+
+@pytest.mark.parametrize("ablation", ["full", "no-master", "navgpt-rules"])
+def test_agents_receive_a_robot_without_judge_or_env(ablation: str, handed: list[object]) -> None:
+    from maconav.config import RunConfig
+    from maconav.eval.episode import run_episode
+    from maconav.robots.base import Robot
+    from maconav.robots.minigrid import MiniGridJudge
+
+    result = run_episode(RunConfig(suite="chain-3", ablation=ablation), index=0)
+    assert result.actions and len(handed) == 1
+    robot = handed[0]
+    assert isinstance(robot, Robot) and robot.step_m == 1.0
+    reach = public_reach(robot)
+    names = {path.rsplit(".", 1)[-1] for path in reach}
+    assert not names & {"judge", "env", "unwrapped", "grid"}, sorted(names)
+    assert not [p for p, v in reach.items() if isinstance(v, MiniGridJudge)]
+
+
+def test_only_the_privileged_reference_gets_the_adapter(handed: list[object]) -> None:
+    from maconav.config import RunConfig
+    from maconav.eval.episode import run_episode
+    from maconav.robots.minigrid import MiniGridRobot
+
+    run_episode(RunConfig(suite="chain-3", ablation="babyai-bot"), index=0)
+    assert isinstance(handed[0], MiniGridRobot)  # it reads the grid, and its row says so
+
+
+def test_the_reach_check_sees_a_judge_behind_an_attribute() -> None:
+    from maconav.tasks.suites import get_suite
+
+    with get_suite("chain-3").make_robot(0) as robot:
+        robot.reset()
+        assert "robot.judge" in public_reach(robot) and "robot.env" in public_reach(robot)
+
+
+def test_the_proxy_doctest() -> None:
+    import doctest
+
+    import maconav.robots.proxy
+
+    assert doctest.testmod(maconav.robots.proxy).failed == 0

@@ -27,6 +27,7 @@ from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, episode_metrics
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
+from maconav.robots.proxy import RobotProxy
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
@@ -131,14 +132,17 @@ def run_episode(
     seed = config.seed_offset + index
     if bank is None and config.bank is not None:
         bank, writable = frozen_bank(config.bank, config.encoder), False
-    navigator = get_ablation(config.ablation).navigator_for(
+    ablation = get_ablation(config.ablation)
+    navigator = ablation.navigator_for(
         config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
     started = time.perf_counter()
     with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
-        record = navigator.run_episode(robot, robot.env.mission, on_event=on_event)
+        # agents get the Robot protocol alone; only a privileged reference reads the grid
+        agents_robot = robot if ablation.privileged else RobotProxy(robot)
+        record = navigator.run_episode(agents_robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
     total = time.perf_counter() - started

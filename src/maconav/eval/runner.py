@@ -38,6 +38,7 @@ from maconav.eval.episode import (
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import SuiteMetrics, suite_metrics
 from maconav.robots.base import Robot
+from maconav.robots.proxy import RobotProxy
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent
 
@@ -70,7 +71,7 @@ def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
         if runtime is not None:
             runtime.install(master)
         robot.reset()
-        return master.run_episode(robot, instruction, on_event=on_event)
+        return master.run_episode(RobotProxy(robot), instruction, on_event=on_event)
     finally:
         if runtime is not None:
             runtime.close()

@@ -1,0 +1,56 @@
+"""What the agents are handed: the Robot protocol of an adapter, and nothing else.
+
+An adapter object carries more than a real robot offers (the MiniGrid one holds the
+simulator and the judge); the harness wraps it in a :class:`RobotProxy` before any agent
+sees it, so ground truth is out of the agents' reach rather than merely unused.
+
+>>> from maconav.tasks.suites import get_suite
+>>> with get_suite("chain-3").make_robot(0) as robot:
+...     agents_see = RobotProxy(robot)
+...     pose = agents_see.reset()
+...     hasattr(agents_see, "judge"), hasattr(agents_see, "env"), agents_see.step_m
+(False, False, 1.0)
+"""
+
+from __future__ import annotations
+
+from maconav.robots.base import Robot
+from maconav.types import Action, ActionOutcome, Pose, Views
+
+
+class RobotProxy:
+    """Forwards the Robot protocol (``step_m``, reset, pose, observe, execute, close) to
+    ``robot``; no other attribute of ``robot`` is reachable through it."""
+
+    __slots__ = ("__robot",)
+
+    def __init__(self, robot: Robot) -> None:
+        self.__robot = robot
+
+    @property
+    def step_m(self) -> float:
+        return self.__robot.step_m
+
+    def reset(self) -> Pose:
+        return self.__robot.reset()
+
+    def pose(self) -> Pose:
+        return self.__robot.pose()
+
+    def observe(self) -> Views:
+        return self.__robot.observe()
+
+    def execute(self, action: Action) -> ActionOutcome:
+        return self.__robot.execute(action)
+
+    def close(self) -> None:
+        self.__robot.close()
+
+    def __enter__(self) -> RobotProxy:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"RobotProxy({type(self.__robot).__name__})"
