@@ -41,7 +41,6 @@ class MemoryAgent:
         self.writable = writable
         self.keep_history = keep_history
         self.instruction = ""
-        self.discarded = 0
         self._history: list[StepRecord] = []
 
     def reset(self, instruction: str) -> None:
@@ -87,7 +86,6 @@ class MemoryAgent:
 
     def store(self, experiences: Sequence[Experience]) -> None:
         if not self.writable:
-            self.discarded += len(experiences)
             return
         for experience in experiences:
             self.bank.add(experience)

@@ -101,7 +101,3 @@ class CallLedger:
     def by_role(self) -> Mapping[str, Usage]:
         roles = sorted({r.role for r in self.records})
         return {role: self.totals(r for r in self.records if r.role == role) for role in roles}
-
-    def by_step(self) -> Mapping[int, Usage]:
-        steps = sorted({r.step for r in self.records})
-        return {t: self.totals(r for r in self.records if r.step == t) for t in steps}

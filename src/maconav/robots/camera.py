@@ -236,7 +236,6 @@ class CallbackFrames:
         self.name = name
         self._cond = threading.Condition()
         self._data: bytes | np.ndarray | None = None
-        self._stamp = -math.inf
         self._seq = 0
         self._error: str | None = None
         self._closed = False
@@ -245,15 +244,9 @@ class CallbackFrames:
     def frames_received(self) -> int:
         return self._seq
 
-    @property
-    def last_stamp(self) -> float:
-        """``time.monotonic()`` when the newest frame arrived (−inf before any)."""
-        return self._stamp
-
-    def push(self, data: bytes | np.ndarray, stamp: float | None = None) -> None:
+    def push(self, data: bytes | np.ndarray) -> None:
         with self._cond:
             self._data = data
-            self._stamp = time.monotonic() if stamp is None else stamp
             self._seq += 1
             self._cond.notify_all()
 

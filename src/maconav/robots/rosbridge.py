@@ -174,7 +174,6 @@ class RosbridgeClient:
         self._dead = DeadReckoning()
         self.odom_messages = 0
         self.imu_messages = 0
-        self.odom_jumps = 0
         #: the camera frames from ``image_topic`` (fed by the subscription)
         self.frames = _TopicFrames(self, name=f"camera on {image_topic}",
                                    timeout_s=frame_timeout_s)
@@ -317,7 +316,6 @@ class RosbridgeClient:
                 yaw = unwrap_angle(lyaw, yaw)
                 dx, dy = x - lx, y - ly
                 if math.hypot(dx, dy) > self.max_odom_jump_m:  # the odometry was reset
-                    self.odom_jumps += 1
                     log.warning("%s jumped %.2f m in one message (odometry reset?); "
                                 "ignoring the jump", self.topics["odom"], math.hypot(dx, dy))
                 else:

@@ -49,7 +49,6 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -589,14 +588,6 @@ def _advance(pose: list[float], v: float, w: float, dt: float) -> None:
         x += v * dt * math.cos(yaw)
         y += v * dt * math.sin(yaw)
     pose[:] = [x, y, yaw + w * dt]
-
-
-@contextlib.contextmanager
-def serving(**options: Any) -> Iterator[RosbridgeTestServer]:
-    """``with serving(port=0) as server: ...`` — a started server, closed afterwards."""
-    server = RosbridgeTestServer(**options)
-    with server:
-        yield server
 
 
 def main(argv: list[str] | None = None) -> int:
