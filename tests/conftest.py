@@ -1,4 +1,4 @@
-"""Shared test setup: hand-made MiniGrid levels (the ``hand_level`` fixture)."""
+"""Shared test setup: the network guard on, hand-made MiniGrid levels (``hand_level``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,14 @@ from minigrid.core.world_object import Ball, Box, Key
 from minigrid.envs.babyai.core.roomgrid_level import RoomGridLevel
 from minigrid.envs.babyai.core.verifier import BeforeInstr, GoToInstr, ObjDesc
 
+from maconav.llm.testing import guard_network
 from maconav.robots.minigrid import OrderedInstr
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """No test reaches a real server unless it says so (``allow_network``)."""
+    guard_network()
+
 
 _OBJECTS = {"ball": Ball, "box": Box, "key": Key}
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import random
 import subprocess
@@ -257,15 +256,14 @@ def test_views_report_the_door_states(hand_level) -> None:
     assert locked[0].state == "locked"
 
 
-def test_rgb_views_need_pillow(hand_level) -> None:
+def test_rgb_views_are_pngs_only_when_asked(hand_level) -> None:
     robot = MiniGridRobot(hand_level(), seed=0, include_rgb=True)
     robot.reset()
-    if importlib.util.find_spec("PIL") is None:
-        with pytest.raises(RobotError, match="Pillow"):
-            robot.observe()
-    else:  # pragma: no cover - depends on the install
-        views = robot.observe()
-        assert all(v.rgb_png and v.rgb_png.startswith(b"\x89PNG") for v in views.views)
+    views = robot.observe()
+    assert all(v.rgb_png and v.rgb_png.startswith(b"\x89PNG") for v in views.views)
+    plain = MiniGridRobot(hand_level(), seed=0)
+    plain.reset()
+    assert all(v.rgb_png is None for v in plain.observe().views)
 
 
 # --------------------------------------------------------------------------- actions

@@ -5,7 +5,8 @@ A TOML file holds the same fields as ``RunConfig`` (tables for ``master``,
 Environment variables ``MACONAV_<FIELD>`` override top-level fields, and
 ``MACONAV_<TABLE>__<FIELD>`` fields of a table, e.g.
 ``MACONAV_MASTER__MAX_STEPS_PER_SUBTASK=200`` or ``MACONAV_LLM__MODEL=qwen``.
-``MACONAV_API_KEY`` and ``MACONAV_ALLOW_NETWORK`` are not config fields.
+``MACONAV_API_KEY``, ``MACONAV_ALLOW_NETWORK`` and ``MACONAV_GUARD_NETWORK`` are not
+config fields.
 
 >>> load_config(None, environ={"MACONAV_SUITE": "chain-5"}).suite
 'chain-5'
@@ -31,7 +32,7 @@ else:  # pragma: no cover
 
 ENV_PREFIX = "MACONAV_"
 #: ``MACONAV_*`` variables that are not config fields.
-_NOT_FIELDS = {"CONFIG", "API_KEY", "ALLOW_NETWORK"}
+_NOT_FIELDS = {"CONFIG", "API_KEY", "ALLOW_NETWORK", "GUARD_NETWORK"}
 
 
 class ConfigError(ValueError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import doctest
 import importlib
-import sys
+import os
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -19,6 +19,7 @@ from maconav.llm.errors import InvalidReplyError, LLMError, TransportError
 from maconav.llm.openai import OpenAICompatibleClient
 from maconav.llm.testing import (
     ALLOW_NETWORK_ENV,
+    GUARD_NETWORK_ENV,
     CountingBackend,
     FaultServer,
     MinimalBackend,
@@ -27,6 +28,7 @@ from maconav.llm.testing import (
     ServerReply,
     allow_network,
     chat_completion,
+    guard_network,
     minimal_completion,
     network_allowed,
 )
@@ -47,6 +49,7 @@ REQUEST = ChatRequest(messages=[Message.user("probe")], output=Probe)
 
 @pytest.fixture
 def guarded(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(GUARD_NETWORK_ENV, "1")
     monkeypatch.delenv(ALLOW_NETWORK_ENV, raising=False)
 
 
@@ -59,7 +62,7 @@ def test_doctests(name: str) -> None:
 # --- the network guard ----------------------------------------------------------------
 
 @pytest.mark.usefixtures("guarded")
-def test_the_guard_refuses_under_pytest_and_allows_when_asked(
+def test_the_guard_refuses_when_on_and_allows_when_asked(
         monkeypatch: pytest.MonkeyPatch) -> None:
     assert not network_allowed()
     with allow_network():
@@ -71,11 +74,16 @@ def test_the_guard_refuses_under_pytest_and_allows_when_asked(
     assert network_allowed()
 
 
+def test_this_test_suite_switches_the_guard_on() -> None:
+    assert os.environ.get(GUARD_NETWORK_ENV) == "1"  # tests/conftest.py: guard_network()
+
+
 @pytest.mark.usefixtures("guarded")
-def test_the_guard_is_off_outside_pytest(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("PYTEST_CURRENT_TEST")
-    monkeypatch.delitem(sys.modules, "pytest")
-    assert network_allowed()
+def test_the_guard_is_off_until_switched_on(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(GUARD_NETWORK_ENV)
+    assert network_allowed()  # pytest is imported and a test is running: no matter
+    guard_network()
+    assert not network_allowed()
 
 
 @pytest.mark.usefixtures("guarded")

@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import base64
 import io
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from PIL import Image
 
 from maconav.llm.types import ImagePart
-
-if TYPE_CHECKING:
-    from PIL import Image
 
 
 def encoded_image(data: bytes) -> ImagePart:
@@ -65,11 +63,6 @@ def _image(frame: Any) -> Image.Image:
     if array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
         raise ValueError(f"expected an H×W×3 uint8 RGB frame, got shape {array.shape} "
                          f"and dtype {array.dtype}")
-    # Pillow is not a core dependency (it comes with the viz extra): import it on use.
-    try:
-        from PIL import Image
-    except ImportError as error:
-        raise ImportError("encoding frames needs Pillow: pip install pillow") from error
     return Image.fromarray(array)
 
 

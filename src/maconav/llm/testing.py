@@ -4,8 +4,9 @@
   model, no network, full control over what the "model" says.
 * :class:`CountingBackend` — counts another backend's calls per agent role.
 * :class:`FakeClock` — a clock and a sleep for a client, so retry waits take no time.
-* :func:`network_allowed` / :func:`allow_network` — real HTTP is refused under pytest
-  unless a test asks for it (or ``MACONAV_ALLOW_NETWORK=1``).
+* :func:`guard_network` / :func:`network_allowed` / :func:`allow_network` — once a test
+  suite switches the guard on, real HTTP is refused unless a test asks for it (or
+  ``MACONAV_ALLOW_NETWORK=1``).
 * :class:`FaultServer` — an OpenAI-compatible HTTP server on 127.0.0.1 that answers
   from a script of :class:`ServerReply`\\ s: errors, delays, broken bodies.
 
@@ -27,7 +28,6 @@ import json
 import math
 import os
 import re
-import sys
 import threading
 from collections import Counter, deque
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -232,6 +232,8 @@ class FakeClock:
 # --- the network guard ----------------------------------------------------------------
 
 ALLOW_NETWORK_ENV = "MACONAV_ALLOW_NETWORK"
+#: the switch itself: "1" turns the guard on (inherited by worker processes)
+GUARD_NETWORK_ENV = "MACONAV_GUARD_NETWORK"
 _allowances = 0
 _allowances_lock = threading.Lock()
 
@@ -244,11 +246,21 @@ class NetworkDisabledError(RuntimeError):
     """
 
 
+def guard_network() -> None:
+    """Switch the guard on for this process and the processes it starts: from now on a
+    client refuses real requests unless :func:`allow_network` or
+    ``MACONAV_ALLOW_NETWORK=1`` lifts it. A test suite calls this once (maconav's own
+    ``tests/conftest.py`` does); ``MACONAV_GUARD_NETWORK=1`` in the environment is the
+    same switch."""
+    os.environ[GUARD_NETWORK_ENV] = "1"
+
+
 def network_allowed() -> bool:
-    """May a client make a real request? Not under pytest, unless a test or the env says so."""
+    """May a client make a real request? Yes, unless the guard is switched on
+    (:func:`guard_network`) and neither a test nor the env lifts it."""
     if os.environ.get(ALLOW_NETWORK_ENV) == "1" or _allowances > 0:
         return True
-    return not ("PYTEST_CURRENT_TEST" in os.environ or "pytest" in sys.modules)
+    return os.environ.get(GUARD_NETWORK_ENV) != "1"
 
 
 @contextlib.contextmanager
@@ -269,8 +281,9 @@ def check_network(url: str) -> None:
     if not network_allowed():
         raise NetworkDisabledError(
             f"refused a real request to {url}: the maconav.llm.testing network guard is on "
-            f"under pytest. Set {ALLOW_NETWORK_ENV}=1, wrap the call in "
-            "maconav.llm.testing.allow_network(), or give the client an httpx transport.")
+            f"({GUARD_NETWORK_ENV}=1, a test suite's switch). Set {ALLOW_NETWORK_ENV}=1, "
+            "wrap the call in maconav.llm.testing.allow_network(), or give the client an "
+            "httpx transport.")
 
 
 # --- the fault server -----------------------------------------------------------------

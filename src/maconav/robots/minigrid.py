@@ -37,6 +37,7 @@ from minigrid.envs.babyai.core.verifier import (
     Instr,
 )
 from minigrid.minigrid_env import MiniGridEnv
+from PIL import Image
 
 from maconav.robots.base import RobotError
 from maconav.robots.perception import PerceptionNoise, default_percept
@@ -312,10 +313,6 @@ class MiniGridRobot:
                     detections=detections, free=free, rgb_png=rgb)
 
     def _render_png(self) -> bytes:
-        try:
-            from PIL import Image
-        except ImportError as exc:  # pragma: no cover - depends on the install
-            raise RobotError("RGB views need Pillow: pip install 'maconav[viz]'") from exc
         frame = self.env.get_pov_render(tile_size=16)
         buffer = io.BytesIO()
         Image.fromarray(frame).save(buffer, format="PNG")
