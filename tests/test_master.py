@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from itertools import pairwise
 
+import networkx as nx
 import pytest
 
 from maconav.agents import (
@@ -333,9 +334,52 @@ def test_every_non_terminal_phase_has_a_handler_and_a_row() -> None:
     for phase, handler in master.handlers.items():
         assert callable(handler)
         assert TRANSITIONS[phase] <= set(Phase)
-    # every phase can be reached, and every phase can reach an end
-    reachable = {Phase.PLANNING} | {p for targets in TRANSITIONS.values() for p in targets}
-    assert reachable == set(Phase)
+
+
+def transition_graph() -> nx.DiGraph:
+    graph = nx.DiGraph()
+    graph.add_nodes_from(Phase)
+    graph.add_edges_from((a, b) for a, targets in TRANSITIONS.items() for b in targets)
+    return graph
+
+
+def test_every_phase_is_reachable_from_planning_and_can_reach_an_end() -> None:
+    graph = transition_graph()
+    assert {Phase.PLANNING} | nx.descendants(graph, Phase.PLANNING) == set(Phase)
+    for phase in set(Phase) - TERMINAL:
+        assert nx.descendants(graph, phase) & TERMINAL, f"{phase.value} never ends"
+    assert all(graph.out_degree(p) == 0 for p in TERMINAL)
+
+
+#: real episodes of the rule-based stack that between them pass through every phase:
+#: chain-3 succeeds, hazard-glass seed 1 bumps into a pane (REFLECTION), and a budget
+#: of one action ends in FAILED
+PHASE_EPISODES = [
+    ("chain-3", 0, {}),
+    ("hazard-glass", 1, {}),
+    ("chain-3", 0, {"max_steps_base": 1, "max_steps_per_subtask": 0}),
+]
+
+
+def test_every_phase_is_observed_in_real_episodes_through_legal_transitions() -> None:
+    from maconav.config import RunConfig
+    from maconav.eval.episode import run_episode
+
+    graph = transition_graph()
+    seen: set[Phase] = set()
+    ends = set()
+    for suite, index, master in PHASE_EPISODES:
+        events: list[TraceEvent] = []
+        config = RunConfig(suite=suite, master=MasterConfig(**master))
+        result = run_episode(config, index, on_event=events.append)
+        moves = [(Phase(e.phase), Phase(e.next_phase)) for e in events]
+        assert moves and moves[0][0] is Phase.PLANNING
+        illegal = [m for m in moves if not graph.has_edge(*m)]
+        assert not illegal, f"{suite}/{index}: {illegal}"
+        seen |= {p for move in moves for p in move}
+        ends.add(result.final_phase)
+    assert seen == set(Phase), f"never observed: {sorted(p.value for p in set(Phase) - seen)}"
+    assert ends == {"DONE", "FAILED"}
 
 
 def test_an_illegal_transition_raises() -> None:
