@@ -31,7 +31,15 @@ def emulator() -> Iterator[LimoEmulator]:
         yield emu
 
 
+def needs_pyserial() -> None:
+    """Skip the calling test without the limo extra (the serial adapter opens the pty with
+    pyserial; the emulator needs nothing)."""
+    pytest.importorskip("serial", reason="the Limo serial adapter needs pyserial: "
+                        "pip install 'maconav[limo]'")
+
+
 def make_robot(emu: LimoEmulator, **kwargs) -> LimoSerialRobot:
+    needs_pyserial()
     kwargs.setdefault("driver_options", FAST)
     return LimoSerialRobot(emu.path, **kwargs)
 

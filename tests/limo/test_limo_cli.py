@@ -13,8 +13,11 @@ import pytest
 from maconav.cli import main
 from maconav.robots.limo import LimoEmulator, demo_world
 
+from .conftest import needs_pyserial
+
 
 def test_run_on_the_emulated_limo_reaches_the_three_targets(capsys) -> None:
+    needs_pyserial()
     with LimoEmulator(world=demo_world()) as emulator:
         code = main(["run", "--robot", "limo-serial", "--port", emulator.path])
         last = emulator.last_command

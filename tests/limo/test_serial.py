@@ -14,7 +14,7 @@ from maconav.robots.limo.protocol import FEEDBACK_IDS, ErrorBits, MotionCommand,
 from maconav.robots.limo.serial import LimoSerialRobot
 from maconav.types import Action, OutcomeStatus
 
-from .conftest import FAST, FAST_BASE, angle_deg, make_robot, open_world
+from .conftest import FAST, FAST_BASE, angle_deg, make_robot, needs_pyserial, open_world
 
 
 def run_sequence(emu: LimoEmulator, robot: LimoSerialRobot, n: int) -> dict[str, float]:
@@ -65,6 +65,7 @@ def test_steps_and_turns_are_accurate(emulator) -> None:
 @pytest.mark.parametrize("speed", ["fast", "default"])
 def test_twenty_steps_and_twenty_turns(speed) -> None:
     base = FAST_BASE if speed == "fast" else {}
+    needs_pyserial()
     with LimoEmulator(world=open_world(), **base) as emu:
         options = FAST if speed == "fast" else {}
         with LimoSerialRobot(emu.path, driver_options=options) as robot:

@@ -25,7 +25,13 @@ START = (1.5, -0.5, 0.4)
 IMU_OFFSET = 2.0
 
 
+def needs(module: str, why: str) -> None:
+    """Skip the calling test when an optional extra's module is absent."""
+    pytest.importorskip(module, reason=f"{why} needs {module}: pip install 'maconav[limo]'")
+
+
 def make_server(**options) -> RosbridgeTestServer:
+    needs("websockets", "the rosbridge test server")
     options = {"start": START, "imu_offset_rad": IMU_OFFSET, "image_hz": 15.0,
                **BRISK_BASE, **options}
     return RosbridgeTestServer(port=0, **options)
@@ -38,6 +44,7 @@ def server() -> Iterator[RosbridgeTestServer]:
 
 
 def make_robot(srv: RosbridgeTestServer, **kwargs) -> RosbridgeRobot:
+    needs("roslibpy", "the rosbridge adapter")
     kwargs.setdefault("driver_options", BRISK)
     kwargs.setdefault("rate_hz", 50.0)
     kwargs.setdefault("camera_options", {"settle_s": 0.1})

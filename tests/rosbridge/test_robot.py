@@ -24,6 +24,7 @@ from .conftest import (
     angle_deg,
     make_robot,
     make_server,
+    needs,
     relative,
 )
 
@@ -238,6 +239,7 @@ def test_several_clients_in_one_process(server) -> None:
 
 
 def test_no_server_is_a_clear_error_quickly() -> None:
+    needs("roslibpy", "the rosbridge adapter")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]  # nothing listens here once closed

@@ -6,8 +6,12 @@ from maconav.cli import main
 from maconav.robots.limo.emulator import demo_world
 from maconav.robots.rosbridge_server import RosbridgeTestServer
 
+from .conftest import needs
+
 
 def test_run_over_rosbridge_reaches_the_three_targets(capsys) -> None:
+    needs("websockets", "the rosbridge test server")
+    needs("roslibpy", "the rosbridge adapter")
     with RosbridgeTestServer(port=0, world=demo_world(), start=None) as server:
         code = main(["run", "--robot", "rosbridge", "--host", "127.0.0.1", "--port",
                      str(server.port)])

@@ -11,8 +11,12 @@ import sys
 import time
 
 import pytest
-from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import connect
+
+pytest.importorskip("websockets", reason="the rosbridge test server needs websockets: "
+                    "pip install 'maconav[limo]'")
+
+from websockets.exceptions import ConnectionClosed  # noqa: E402
+from websockets.sync.client import connect  # noqa: E402
 
 from maconav.robots.rosbridge import quaternion_yaw
 from maconav.robots.rosbridge_server import RosbridgeTestServer, wrap

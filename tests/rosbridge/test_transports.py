@@ -6,8 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+from .conftest import needs
+
 
 def test_asyncio_transport_in_a_fresh_process() -> None:
+    needs("websockets", "the rosbridge test server")
+    needs("roslibpy", "the rosbridge adapter")
     script = Path(__file__).with_name("asyncio_client.py")
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=30)
