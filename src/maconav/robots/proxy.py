@@ -22,14 +22,11 @@ class RobotProxy:
     """Forwards the Robot protocol (``step_m``, reset, pose, observe, execute, close) to
     ``robot``; no other attribute of ``robot`` is reachable through it."""
 
-    __slots__ = ("__robot",)
+    __slots__ = ("__robot", "step_m")
 
     def __init__(self, robot: Robot) -> None:
         self.__robot = robot
-
-    @property
-    def step_m(self) -> float:
-        return self.__robot.step_m
+        self.step_m = robot.step_m
 
     def reset(self) -> Pose:
         return self.__robot.reset()
