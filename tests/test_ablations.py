@@ -39,6 +39,12 @@ PAPER_ROWS = {
 }
 
 
+def needs_matplotlib() -> None:
+    """Reports draw their figures with matplotlib (the viz extra): skip without it."""
+    pytest.importorskip("matplotlib", reason="reports need matplotlib: "
+                        "pip install 'maconav[viz]'")
+
+
 def test_every_paper_row_is_registered_with_a_description() -> None:
     for name, rows in PAPER_ROWS.items():
         assert [a.name for a in table(name)] == rows
@@ -152,6 +158,7 @@ def test_ablate_command_prints_the_table_and_json(tmp_path, capsys) -> None:
 
 
 def test_report_writes_tables_and_figures(ablated, tmp_path) -> None:
+    needs_matplotlib()
     path = write_report([ablated / "full", ablated / "no-executor"], tmp_path / "report")
     text = path.read_text()
     assert "| full | " in text and "| no-executor | " in text
@@ -173,6 +180,7 @@ def test_failure_kinds() -> None:
 
 
 def test_report_command_and_render(tmp_path, capsys) -> None:
+    needs_matplotlib()
     assert main(["run", "--suite", "chain-3", "--out", str(tmp_path / "r"), "--render"]) == 0
     with Image.open(tmp_path / "r" / "episode.gif") as gif:
         assert gif.n_frames > 20
@@ -201,6 +209,7 @@ def test_warmed_banks_for_the_memory_table(tmp_path) -> None:
 
 
 def test_the_ablation_example_runs(tmp_path) -> None:
+    needs_matplotlib()
     import subprocess
     import sys
 
