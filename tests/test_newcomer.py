@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from maconav import cli as cli_module
-from maconav.eval import runner
+from maconav.eval import episode
 from maconav.robots.minigrid import MiniGridRobot, UnsupportedMissionError
 from maconav.scenes.validate import check_file
 from maconav.scenes.validate import main as validate_main
@@ -33,13 +33,13 @@ def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.fixture
 def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     calls: list[int] = []
-    real = runner.run_episode
+    real = episode.run_episode
 
     def counting(config, index, **options):
         calls.append(index)
         return real(config, index, **options)
 
-    monkeypatch.setattr(runner, "run_episode", counting)
+    monkeypatch.setattr(episode, "run_episode", counting)
     monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
     return calls
 
@@ -251,7 +251,7 @@ def test_resume_picks_the_latest_run_with_the_same_config(tmp_path, capsys, monk
 
 def test_the_progress_bar_shows_the_running_success_rate(tmp_path, capsys,
                                                          monkeypatch) -> None:
-    real = runner.run_episode
+    real = episode.run_episode
 
     def first_fails(config, index, **options):
         result = real(config, index, **options)
@@ -259,7 +259,7 @@ def test_the_progress_bar_shows_the_running_success_rate(tmp_path, capsys,
             result.metrics.success = False
         return result
 
-    monkeypatch.setattr(runner, "run_episode", first_fails)
+    monkeypatch.setattr(episode, "run_episode", first_fails)
     assert cli(["eval", "--suite", "chain-3", "--episodes", "2", "--out",
                 str(tmp_path / "run")]) == 0
     err = capsys.readouterr().err

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from maconav import cli as cli_module
-from maconav.eval import preflight, runner
+from maconav.eval import episode, preflight
 from maconav.experience import ExperienceBank, HashingEncoder, writer_active
 from maconav.types import Experience
 
@@ -33,13 +33,13 @@ def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     """The episode indices run_episode is asked for (it runs them as usual)."""
     calls: list[int] = []
-    real = runner.run_episode
+    real = episode.run_episode
 
     def counting(config, index, **options):
         calls.append(index)
         return real(config, index, **options)
 
-    monkeypatch.setattr(runner, "run_episode", counting)
+    monkeypatch.setattr(episode, "run_episode", counting)
     monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
     return calls
 
@@ -231,7 +231,7 @@ class Flaky:
 
     def __init__(self, failing: set[int]) -> None:
         self.failing, self.calls = failing, []
-        self.real = runner.run_episode
+        self.real = episode.run_episode
 
     def __call__(self, config, index, **options):
         self.calls.append(index)
@@ -243,7 +243,7 @@ class Flaky:
 def test_one_of_five_raises_exit_3_and_a_rerun_retries_only_it(tmp_path, capsys,
                                                                monkeypatch) -> None:
     flaky = Flaky({2})
-    monkeypatch.setattr(runner, "run_episode", flaky)
+    monkeypatch.setattr(episode, "run_episode", flaky)
     out = tmp_path / "run"
     argv = ["eval", "--suite", "chain-3", "--episodes", "5", "--out", str(out), "--json"]
     assert cli(argv) == cli_module.EXIT_EPISODES_RAISED == 3
@@ -271,7 +271,7 @@ def test_when_every_episode_raises_it_says_nothing_ran_and_why(tmp_path, capsys,
     def broken(config, index, **options):
         raise ValueError(f"no floor under seed {config.seed_offset + index}")
 
-    monkeypatch.setattr(runner, "run_episode", broken)
+    monkeypatch.setattr(episode, "run_episode", broken)
     code = cli(["eval", "--suite", "chain-3", "--episodes", "3", "--out",
                 str(tmp_path / "run")])
     captured = capsys.readouterr()
@@ -285,7 +285,7 @@ def test_when_every_episode_raises_it_says_nothing_ran_and_why(tmp_path, capsys,
 def test_ablate_and_transfer_exit_3_when_episodes_raise(tmp_path, capsys,
                                                          monkeypatch) -> None:
     flaky = Flaky({1})
-    monkeypatch.setattr(runner, "run_episode", flaky)
+    monkeypatch.setattr(episode, "run_episode", flaky)
     monkeypatch.setattr("maconav.eval.transfer.run_episode", flaky)
     assert cli(["ablate", "--suite", "chain-3", "--episodes", "2", "--rows", "full",
                 "--out", str(tmp_path / "ab")]) == 3

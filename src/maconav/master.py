@@ -275,7 +275,7 @@ class Master:
             try:
                 event = next(events)
             except StopIteration as stop:
-                return stop.value  # type: ignore[no-any-return]
+                return stop.value
             if on_event is not None:
                 on_event(event)
 

@@ -24,10 +24,11 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, Protocol
 
 from maconav.config import RunConfig
-from maconav.eval import runner
+from maconav.eval import episode
 from maconav.eval.ablation_rows import get_ablation
+from maconav.eval.episode import EpisodeFailure, EpisodeOutput, episode_output
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.runner import EpisodeFailure, EpisodeOutput, RunError, episode_output
+from maconav.eval.preflight import RunError
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
@@ -61,8 +62,8 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
     try:
         if runtime is None and own_runtime:
             runtime = _worker_runtime(config)
-        result = runner.run_episode(config, index, on_event=trace.append, runtime=runtime,
-                                    on_calls=calls.extend, on_record=records.append)
+        result = episode.run_episode(config, index, on_event=trace.append, runtime=runtime,
+                                     on_calls=calls.extend, on_record=records.append)
     except Exception as exc:  # an episode's failure is data; the run goes on
         return EpisodeOutput(index, None, EpisodeFailure.of(config, index, exc))
     return episode_output(index, result, trace, calls, records[0])

@@ -64,7 +64,7 @@ def load_factory(spec: str) -> AgentsFactory:
     if not callable(target):
         raise AgentsError(f"--agents {spec}: {attribute} is a {type(target).__name__}, not a "
                           "callable taking the run config")
-    return target  # type: ignore[no-any-return]
+    return target
 
 
 def _import(name: str) -> Any:

@@ -37,6 +37,7 @@ from minigrid.envs.babyai.core.verifier import (
     Instr,
 )
 from minigrid.minigrid_env import MiniGridEnv
+from PIL import Image
 
 from maconav.robots.base import RobotBase, RobotError
 from maconav.robots.perception import PerceptionNoise, default_percept
@@ -151,6 +152,16 @@ def _reachable(env: MiniGridEnv) -> set[tuple[int, int]]:
     return seen
 
 
+def mission_instr(env: MiniGridEnv) -> Instr:
+    """The BabyAI instruction tree of ``env`` (``env.instrs``: every BabyAI level and scene
+    sets it in ``gen_mission``, though MiniGrid's base class does not declare it)."""
+    instrs = getattr(env, "instrs", None)
+    if not isinstance(instrs, Instr):
+        raise UnsupportedMissionError(
+            f"{type(env).__name__} has no BabyAI instruction tree (env.instrs)")
+    return instrs
+
+
 class MiniGridJudge:
     """Privileged view of one MiniGrid episode: progress, success, positions."""
 
@@ -158,14 +169,14 @@ class MiniGridJudge:
         self.env = env
         self.cell_size = cell_size
         self.stop_required = stop_required
-        groups = goto_groups(env.instrs)
+        groups = goto_groups(mission_instr(env))
         self.key_points = [
             KeyPoint(phrase=instr.surface(env), group=g,
                      cells=[self._metres(p) for p in instr.desc.obj_poss])
             for g, group in enumerate(groups) for instr in group
         ]
         self.progress = OrderedProgress(self.key_points)
-        self.start_pos = tuple(int(v) for v in env.agent_pos)
+        self.start_pos = (int(env.agent_pos[0]), int(env.agent_pos[1]))
         self.start_dir = int(env.agent_dir)
         self.positions = [self._metres(env.agent_pos)]
         #: grid cell and MiniGrid heading before action t+1 (index t), and after the last
@@ -331,10 +342,6 @@ class MiniGridRobot(RobotBase):
                     detections=detections, free=free, rgb_png=rgb)
 
     def _render_png(self) -> bytes:
-        try:
-            from PIL import Image
-        except ImportError as exc:  # pragma: no cover - depends on the install
-            raise RobotError("RGB views need Pillow: pip install 'maconav[viz]'") from exc
         frame = self.env.get_pov_render(tile_size=16)
         buffer = io.BytesIO()
         Image.fromarray(frame).save(buffer, format="PNG")
