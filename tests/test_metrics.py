@@ -12,14 +12,18 @@ from maconav.eval import metrics
 from maconav.eval.metrics import (
     EpisodeMetrics,
     ReflectionCounts,
+    ViewCounts,
     episode_metrics,
     format_table,
+    mission_seconds,
     navigation_length,
     nearness_error,
     oracle_success,
     spl_term,
     suite_metrics,
+    view_turns,
 )
+from maconav.robots.timing import TimingProfile
 from maconav.tasks.judge import Cell, JudgeReport, KeyPoint
 
 F, L, S = "MoveForward", "TurnLeft", "Stop"
@@ -226,3 +230,37 @@ def test_format_table() -> None:
     assert header.split() == ["NL", "NE", "(m)", "SR", "%", "OSR", "%", "SPL", "%", "KPA", "%"]
     assert row.split() == ["MA-CoNav", "11.50", "0.75", "50.0", "100.0", "30.0", "87.5"]
     assert empty.split() == ["empty"] + ["—"] * 6
+
+
+# --------------------------------------------------------------------------- mission clock
+
+PROFILE = TimingProfile(name="hand", move_s=1.0, turn_s=2.0, capture_s=0.5, settle_s=0.25)
+
+
+def test_panorama_seconds() -> None:
+    # 4 turns · 2 s + 3 settles · 0.25 s + 4 frames · 0.5 s = 8 + 0.75 + 2 = 10.75 s
+    assert PROFILE.panorama_s() == pytest.approx(10.75)
+
+
+def test_mission_seconds_and_view_turns() -> None:
+    # F, F, L, Stop: 2 moves · 1 s + 1 turn · 2 s (Stop is free) = 4 s of motion;
+    # 2 panoramas · 10.75 s + 3 front views · 0.5 s = 23 s of looking; 1.5 s of LLM.
+    r = report([(0, [(3.0, 0.0)])], [(0, 0), (1, 0), (2, 0), (2, 0), (2, 0)], [F, F, L, S])
+    views = ViewCounts(panoramas=2, front_views=3)
+    assert mission_seconds(r, views, 1.5, PROFILE) == pytest.approx(28.5)
+    assert view_turns(views, PROFILE) == 8
+    m = episode_metrics(r, views=views, llm_latency_s=1.5, profile=PROFILE)
+    assert (m.mission_s, m.view_turns, m.panoramas) == (pytest.approx(28.5), 8, 2)
+    # the Limo profile by default: 2 · 1.2 + 1.76 + 2 · (4 · 1.76 + 3 · 0.3 + 4 · 0.11)
+    # + 3 · 0.11 = 2.4 + 1.76 + 16.76 + 0.33 = 21.25
+    assert episode_metrics(r, views=views).mission_s == pytest.approx(21.25)
+
+
+def test_suite_view_metrics() -> None:
+    # panoramas 3 + 1 over NL 10 + 30 = 0.1 per action; means of mission_s and view turns
+    a = em(NL=10, panoramas=3, view_turns=12, mission_s=100.0)
+    b = em(NL=30, panoramas=1, view_turns=4, mission_s=50.0)
+    s = suite_metrics([a, b])
+    assert s.panoramas_per_action == pytest.approx(0.1)
+    assert (s.mission_s, s.view_turns) == (pytest.approx(75.0), pytest.approx(8.0))
+    assert suite_metrics([]).panoramas_per_action is None

@@ -84,6 +84,11 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--config", help="TOML run configuration (see docs/configuration.md)")
     common.add_argument("--out", type=Path, help="run directory (default runs/<run id>)")
     common.add_argument("--ablation", help=f"one of: {', '.join(sorted(ABLATIONS))}")
+    common.add_argument("--view-policy", choices=("every-step", "on-demand"),
+                        help="panorama at every step, or on demand with the front view in "
+                             "between (default: on-demand where a panorama costs turns)")
+    common.add_argument("--timing", metavar="PROFILE",
+                        help="mission clock timing profile: limo (default) or a .toml file")
     llm = common.add_argument_group("LLM backends (default: rule-based agents, no model)")
     llm.add_argument("--llm", metavar="BASE_URL",
                      help="an OpenAI-compatible /v1 root for every LLM role ('mirror': no "
@@ -187,6 +192,10 @@ def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
     ) if value is not None}
     if llm:
         overrides["llm"] = llm
+    if args.view_policy is not None:
+        overrides["master"] = {"view_policy": args.view_policy}
+    if args.timing is not None:
+        overrides["timing"] = args.timing
     config = load_config(args.config, overrides)
     get_suite(config.suite)
     if config.ablation not in ABLATIONS:

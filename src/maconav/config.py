@@ -19,9 +19,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, SecretStr, ValidationError
+from pydantic import Field, SecretStr, ValidationError, field_validator
 
 from maconav.master import MasterConfig
+from maconav.robots.timing import get_profile
 from maconav.types import Model
 
 if sys.version_info >= (3, 11):
@@ -111,9 +112,17 @@ class RunConfig(Model):
     bank: Path | None = Field(
         default=None, description="a stored experience bank every episode reads, frozen "
                                   "(none: each episode starts with an empty bank)")
+    timing: str = Field(default="limo", description="the mission clock's timing profile: "
+                        "a built-in name or a .toml file (maconav.robots.timing)")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
+
+    @field_validator("timing")
+    @classmethod
+    def _known_profile(cls, value: str) -> str:
+        get_profile(value)  # a clear error now rather than after the first episode
+        return value
 
 
 def _env_overrides(environ: Mapping[str, str]) -> dict[str, Any]:

@@ -50,6 +50,7 @@ from maconav.types import (
     TraceEvent,
     Usage,
 )
+from maconav.view_policy import PolicySetting, make_view_policy
 
 T = TypeVar("T")
 
@@ -87,6 +88,12 @@ class MasterConfig(Model):
         default=True, description="false: no Master (the no-master ablation): the agents "
         "run as a fixed pipeline: subtasks in plan order, only the focused one verified, no "
         "reflection, no memory checks, outcomes never compared with expectations")
+    view_policy: PolicySetting = Field(default="auto", description="every-step, on-demand, "
+                                       "or auto: on-demand where a panorama costs turns")
+    view_every_k: int = Field(default=10, ge=1, description="on-demand: a panorama at "
+                              "least every k actions")
+    view_near_steps: float = Field(default=2.0, ge=0, description="on-demand: a candidate "
+                                   "within this many δ triggers one panorama")
 
 
 @dataclass
@@ -153,6 +160,7 @@ class Master:
         self.global_reflector = global_reflector
         self.config = config or MasterConfig()
         self.ledger = ledger
+        self.views = make_view_policy(self.config.view_policy)  # remade per episode
         self.handlers: dict[Phase, Callable[[Robot, EpisodeState], Transition]] = {
             Phase.PLANNING: self._planning,
             Phase.PERCEPTION: self._perception,
@@ -173,6 +181,9 @@ class Master:
         first_call = len(self.ledger.records) if self.ledger is not None else 0
         self.memory.reset(instruction)
         self.executor.reset(robot.pose())
+        cfg = self.config
+        self.views = make_view_policy(cfg.view_policy, robot, every_k=cfg.view_every_k,
+                                      near_steps=cfg.view_near_steps)
         phase = Phase.PLANNING
         while phase not in TERMINAL:
             started = time.perf_counter()
@@ -199,7 +210,8 @@ class Master:
             instruction=instruction, plan=state.plan, steps=state.steps,
             trace=state.trace,
             final_phase=phase.value, reason=state.reason, subtasks_done=state.done,
-            view_turns=state.view_turns, wall_env_s=state.wall_env_s,
+            view_turns=state.view_turns, panoramas=self.views.panoramas,
+            front_views=self.views.front_views, wall_env_s=state.wall_env_s,
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
             extra={"map": node_link_data(self.executor.map.to_networkx(), edges="edges")},
@@ -239,7 +251,8 @@ class Master:
         pending = state.pending()
         state.focus = self.executor.choose(pending, self.memory.history) \
             if self.config.coordination else pending[0]
-        views = self._timed_env(state, robot.observe)
+        views = self._timed_env(
+            state, lambda: self.views.capture(robot, state, self.executor.map))
         state.view_turns += views.turns_used
         state.description = self.observer.describe(views, state.focus)
         return Transition(Phase.ACTION, "observer",

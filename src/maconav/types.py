@@ -104,7 +104,8 @@ class View(Model):
 
 
 class Views(Model):
-    """The four cardinal views captured at one pose (front, right, back, left)."""
+    """The views captured at one pose: the four cardinal ones (front, right, back, left),
+    or the front view alone (``Robot.observe_front``)."""
 
     pose: Pose
     views: list[View]
@@ -468,7 +469,9 @@ class EpisodeRecord(Model):
     final_phase: str
     reason: str = Field(description="why the episode ended")
     subtasks_done: list[int]
-    view_turns: int = 0
+    view_turns: int = Field(default=0, description="in-place turns the captures cost")
+    panoramas: int = Field(default=0, description="four-view captures (view policy)")
+    front_views: int = Field(default=0, description="front-only captures (view policy)")
     usage: Usage = Field(default_factory=Usage)
     calls: list[CallRecord] = Field(default_factory=list, description="LLM calls, in order")
     wall_env_s: float = 0.0

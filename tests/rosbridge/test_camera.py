@@ -115,6 +115,16 @@ def bgr_at(png: bytes) -> tuple[int, int, int]:
     return b, g, r
 
 
+def test_front_capture_does_not_turn() -> None:
+    robot = FakeRobot()
+    capture = StaleAfterTurn(robot, buffered=4)
+    source = CameraViewSource(UVCCamera(0, capture_factory=lambda index: capture), settle_s=0)
+    views = source.capture_front(robot)
+    assert views.turns_used == 0 and robot.turns == [] and source.panorama_turns == 4
+    assert [v.direction for v in views.views] == [Direction.FRONT]
+    assert bgr_at(views.views[0].rgb_png) == colour(0.0)
+
+
 def test_uvc_capture_turns_four_times_and_flushes_stale_frames() -> None:
     robot = FakeRobot()
     capture = StaleAfterTurn(robot, buffered=4)

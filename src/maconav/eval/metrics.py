@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 
 from pydantic import Field, model_validator
 
+from maconav.robots.timing import LIMO, TimingProfile
 from maconav.tasks.judge import Cell, JudgeReport
 from maconav.types import Model
 
@@ -99,6 +100,35 @@ def spl_term(report: JudgeReport) -> float | None:
     return oracle / max(navigation_length(report), oracle)
 
 
+class ViewCounts(Model):
+    """What the view policy captured in one episode (``EpisodeRecord``)."""
+
+    panoramas: int = Field(default=0, ge=0, description="four-view captures")
+    front_views: int = Field(default=0, ge=0, description="front-only captures")
+
+
+def view_turns(views: ViewCounts, profile: TimingProfile = LIMO) -> int:
+    """Turns the captures cost on the profiled robot: panoramas · ``panorama_turns``
+    (a front view costs none). On a synthetic rig this is what a Limo would turn."""
+    return views.panoramas * profile.panorama_turns
+
+
+def mission_seconds(report: JudgeReport, views: ViewCounts, llm_latency_s: float = 0.0,
+                    profile: TimingProfile = LIMO) -> float:
+    """mission_s = motion + view turns + captures + LLM latency, seconds:
+
+    #MoveForward · move_s + #TurnLeft/Right · turn_s (Stop costs nothing)
+    + panoramas · panorama_s (``panorama_turns`` turns, a settle after each turn but
+    the last, 4 frames) + front views · capture_s + ``llm_latency_s`` (the sum of the
+    episode's call records' latencies). Blocked MoveForwards cost a full move.
+    """
+    moves = sum(a == "MoveForward" for a in report.actions)
+    turns = sum(a in ("TurnLeft", "TurnRight") for a in report.actions)
+    return (moves * profile.move_s + turns * profile.turn_s
+            + views.panoramas * profile.panorama_s() + views.front_views * profile.capture_s
+            + llm_latency_s)
+
+
 # --------------------------------------------------------------------------- records
 
 
@@ -142,6 +172,10 @@ class EpisodeMetrics(Model):
     completion_tokens: int = Field(default=0, ge=0)
     cost_usd: float = Field(default=0.0, ge=0)
     wall_s: float = Field(default=0.0, ge=0)
+    panoramas: int = Field(default=0, ge=0, description="four-view captures")
+    view_turns: int = Field(default=0, ge=0, description="turns the captures cost "
+                            "on the timing profile's robot")
+    mission_s: float = Field(default=0.0, ge=0, description="the mission clock, s")
 
     @model_validator(mode="after")
     def _counts_consistent(self) -> EpisodeMetrics:
@@ -173,6 +207,9 @@ class SuiteMetrics(Model):
     completion_tokens: int
     cost_usd: float
     wall_s: float | None
+    mission_s: float | None = None
+    view_turns: float | None = None
+    panoramas_per_action: float | None = None
 
 
 def episode_metrics(
@@ -184,8 +221,13 @@ def episode_metrics(
     prompt_tokens: int = 0,
     completion_tokens: int = 0,
     cost_usd: float = 0.0,
+    views: ViewCounts | None = None,
+    llm_latency_s: float = 0.0,
+    profile: TimingProfile = LIMO,
 ) -> EpisodeMetrics:
-    """All episode-level metrics of ``report``; ``radius`` is OS's r in metres."""
+    """All episode-level metrics of ``report``; ``radius`` is OS's r in metres; the
+    mission clock runs on ``profile``."""
+    views = views or ViewCounts()
     return EpisodeMetrics(
         NL=navigation_length(report),
         NE=nearness_error(report),
@@ -201,6 +243,9 @@ def episode_metrics(
         completion_tokens=completion_tokens,
         cost_usd=cost_usd,
         wall_s=wall_s,
+        panoramas=views.panoramas,
+        view_turns=view_turns(views, profile),
+        mission_s=mission_seconds(report, views, llm_latency_s, profile),
     )
 
 
@@ -227,7 +272,8 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
     RA = Σ real flags / Σ flagged; RSR = Σ triggered subtasks completed / Σ triggered
     subtasks; MRA = Σ relevant top-1 retrievals / Σ retrievals;
     llm_calls_per_step = Σ LLM calls / Σ NL; prompt_tokens, completion_tokens and
-    cost_usd are totals over the suite; wall_s = Σ wall seconds.
+    cost_usd are totals over the suite; wall_s = Σ wall seconds; mission_s and
+    view_turns are means over episodes; panoramas_per_action = Σ panoramas / Σ NL.
     Ratios with a zero denominator are None; everything but ``episodes`` and the
     totals (0) is None for an empty suite. The reflection metrics are None unless every episode
     measured reflection.
@@ -256,6 +302,9 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         completion_tokens=sum(e.completion_tokens for e in es),
         cost_usd=sum(e.cost_usd for e in es),
         wall_s=sum(e.wall_s for e in es) if es else None,
+        mission_s=_mean([e.mission_s for e in es]),
+        view_turns=_mean([e.view_turns for e in es]),
+        panoramas_per_action=_ratio([e.panoramas for e in es], steps),
     )
 
 

@@ -31,10 +31,17 @@ from pydantic import Field
 from maconav.config import RunConfig
 from maconav.eval.ablations import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
+from maconav.eval.metrics import (
+    EpisodeMetrics,
+    SuiteMetrics,
+    ViewCounts,
+    episode_metrics,
+    suite_metrics,
+)
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
 from maconav.robots.base import Robot
+from maconav.robots.timing import get_profile
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
@@ -73,6 +80,7 @@ class EpisodeResult(Model):
         """Everything but the timings: equal across reruns of the same config and seed."""
         data = self.model_dump(mode="json", exclude={"timing"})
         data["metrics"].pop("wall_s", None)
+        data["metrics"].pop("mission_s", None)  # holds the LLM calls' latency
         for usage in data["llm"].values():
             usage.pop("latency_s", None)
         return data
@@ -165,7 +173,11 @@ def run_episode(
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
                               llm_calls=usage.calls, prompt_tokens=usage.prompt_tokens,
                               completion_tokens=usage.completion_tokens,
-                              cost_usd=usage.cost_usd, reflection=reflection)
+                              cost_usd=usage.cost_usd, reflection=reflection,
+                              views=ViewCounts(panoramas=record.panoramas,
+                                               front_views=record.front_views),
+                              llm_latency_s=sum(c.latency_s for c in record.calls),
+                              profile=get_profile(config.timing))
     if on_calls is not None:
         on_calls(record.calls)
     if on_record is not None:
@@ -412,7 +424,7 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object
     """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
-            "cost_usd", "wall_s"]
+            "cost_usd", "wall_s", "mission_s", "view_turns", "panoramas_per_action"]
     data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()

@@ -1,7 +1,10 @@
 """The Robot contract every adapter implements (MiniGrid, Limo, rosbridge, yours).
 
 A robot exposes only what a real one has: its own odometry pose, four views
-captured in place, and the outcome of its own actions. Ground truth, if an
+captured in place, and the outcome of its own actions. Optional extras: the front
+view alone (``observe_front``, :class:`FrontViewRobot`) for the on-demand view
+policy, and ``panorama_turns``, the in-place turns a four-view capture costs (absent
+means 0, a free capture). Ground truth, if an
 adapter has any, lives on a separate judge object that agents never see.
 """
 
@@ -36,3 +39,11 @@ class Robot(Protocol):
     def __enter__(self) -> Robot: ...
 
     def __exit__(self, *exc: object) -> None: ...
+
+
+@runtime_checkable
+class FrontViewRobot(Robot, Protocol):
+    """A robot that can also capture the front view alone, without turning: what the
+    on-demand view policy needs (every built-in adapter is one)."""
+
+    def observe_front(self) -> Views: ...

@@ -355,6 +355,14 @@ class CameraViewSource:
         return View(direction=direction, yaw=_wrap(heading), detections=detections,
                     rgb_png=encode_frame(frame, self.encoding, self.jpeg_quality))
 
+    #: turns one four-view capture costs (three to look round, one back)
+    panorama_turns = 4
+
+    def capture_front(self, robot: TurningRobot) -> Views:
+        """The front view alone, no turn (``turns_used=0``)."""
+        pose = robot.pose()
+        return Views(pose=pose, views=[self.view(robot)], turns_used=0)
+
     def capture(self, robot: TurningRobot) -> Views:
         pose = robot.pose()
         views: list[View] = []

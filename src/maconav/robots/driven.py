@@ -81,6 +81,25 @@ class DrivenRobot:
             raise RobotError("the view source must return front, right, back, left views")
         return views
 
+    def observe_front(self) -> Views:
+        """The front view alone, no turn: the view source's ``capture_front(robot)``."""
+        self._require_reset()
+        if self.view_source is None:
+            raise RobotError(f"{type(self).__name__} has no view source: {self.NO_VIEWS}")
+        front = getattr(self.view_source, "capture_front", None)
+        if not callable(front):
+            raise RobotError(f"the view source {type(self.view_source).__name__} has no "
+                             "capture_front(robot); use the every-step view policy")
+        views: Views = front(self)
+        if [v.direction.value for v in views.views] != ["front"]:
+            raise RobotError("the view source's capture_front must return the front view")
+        return views
+
+    @property
+    def panorama_turns(self) -> int:
+        """In-place turns a four-view capture costs (the view source's own figure)."""
+        return int(getattr(self.view_source, "panorama_turns", 0))
+
     def execute(self, action: Action) -> ActionOutcome:
         self._require_reset()
         if self._over:

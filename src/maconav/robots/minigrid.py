@@ -255,14 +255,24 @@ class MiniGridRobot:
         return Pose(x=round(x * self.step_m, 9) + 0.0, y=round(y * self.step_m, 9) + 0.0,
                     theta=_HEADINGS[turns])
 
+    #: the simulated rig sees all four directions at once
+    panorama_turns = 0
+
     def observe(self) -> Views:
         """Four cardinal views (front, right, back, left) without consuming a step."""
+        return self._observe(_DIRECTIONS)
+
+    def observe_front(self) -> Views:
+        """The front view alone."""
+        return self._observe(_DIRECTIONS[:1])
+
+    def _observe(self, directions: list[Direction]) -> Views:
         pose = self.pose()
         heading = int(self.env.agent_dir)
         views = []
         try:
-            for i, direction in enumerate(_DIRECTIONS):
-                self.env.agent_dir = (heading + i) % 4
+            for direction in directions:
+                self.env.agent_dir = (heading + direction.index) % 4
                 views.append(self._capture(direction, pose.theta + direction.yaw_offset))
         finally:
             self.env.agent_dir = heading

@@ -64,6 +64,7 @@ class EpisodeLog:
         self.calls: list[CallRecord] = []
         self.plan: Plan | None = None
         self.view_turns = 0
+        self.panoramas = 0
         self.wall_env_s = 0.0
         self._started = time.perf_counter()
 
@@ -85,6 +86,7 @@ class EpisodeLog:
     def observe(self, robot: Robot) -> Views:
         views = self.timed(robot.observe)
         self.view_turns += views.turns_used
+        self.panoramas += 1
         return views
 
     def step(self, observation: SceneDescription, action: Action, reason: str,
@@ -108,6 +110,6 @@ class EpisodeLog:
         return EpisodeRecord(
             instruction=self.instruction, plan=self.plan, steps=self.steps, trace=self.trace,
             final_phase=final_phase, reason=reason, subtasks_done=[],
-            view_turns=self.view_turns, usage=usage, calls=self.calls,
+            view_turns=self.view_turns, panoramas=self.panoramas, usage=usage, calls=self.calls,
             wall_env_s=self.wall_env_s, wall_agents_s=max(total - self.wall_env_s, 0.0),
             wall_llm_s=usage.latency_s)

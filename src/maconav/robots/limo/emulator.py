@@ -530,12 +530,20 @@ class SyntheticViewSource:
         c, s = math.cos(syaw), math.sin(syaw)
         return (sx + c * pose.x - s * pose.y, sy + s * pose.x + c * pose.y, syaw + pose.theta)
 
+    #: a synthetic 360° rig: no turn
+    panorama_turns = 0
+
     def capture(self, robot: Robot) -> Views:
-        pose = robot.pose()
+        return self._capture(robot.pose(), _DIRECTIONS)
+
+    def capture_front(self, robot: Robot) -> Views:
+        return self._capture(robot.pose(), _DIRECTIONS[:1])
+
+    def _capture(self, pose: Pose, directions: Sequence[Direction]) -> Views:
         wx, wy, wyaw = self.world_pose(pose)
         step = self.world.step
         views = []
-        for direction in _DIRECTIONS:
+        for direction in directions:
             yaw = pose.theta + direction.yaw_offset
             cam = wyaw + direction.yaw_offset
             c, s = math.cos(cam), math.sin(cam)

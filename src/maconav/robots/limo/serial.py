@@ -78,10 +78,16 @@ class ViewSource(Protocol):
     front, right, back, left with ``Views.pose`` = the odometry pose they were taken at.
     The synthetic source for the emulator is
     :class:`maconav.robots.limo.emulator.SyntheticViewSource`; a camera source (OpenCV
-    on the DaBai's UVC colour stream) plugs in here.
+    on the DaBai's UVC colour stream) plugs in here. ``capture_front`` returns the front
+    view alone without turning (the on-demand view policy); ``panorama_turns`` says how
+    many turns ``capture`` costs.
     """
 
+    panorama_turns: int
+
     def capture(self, robot: LimoSerialRobot) -> Views: ...
+
+    def capture_front(self, robot: LimoSerialRobot) -> Views: ...
 
 
 class LimoSerialClient:
