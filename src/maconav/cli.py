@@ -117,6 +117,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--host", help="rosbridge: the robot's address")
     run.add_argument("--instruction", help="real robots: what to do (default: the demo "
                                            "room's three targets)")
+    run.add_argument("--detector", choices=("aruco",),
+                     help="real robots: detect fiducial markers in the camera frames "
+                          "instead of the demo room's synthetic views (needs --markers)")
+    run.add_argument("--markers", type=Path, metavar="FILE",
+                     help="the marker table (markers.toml, docs/limo.md#markers)")
+    run.add_argument("--camera", default="0", metavar="INDEX",
+                     help="limo-serial with --detector: the UVC camera (default 0)")
     run.add_argument("--step", type=_positive, default=0.25,
                      help="real robots: δ, metres per MoveForward (default 0.25)")
     run.add_argument("--render", nargs="?", const=True, metavar="GIF",
@@ -248,9 +255,21 @@ def _run_real(args: argparse.Namespace) -> int:
     config = _config(args)
     instruction = args.instruction or ("go to the red chair, then go to the blue box, then "
                                        "go to the green plant")
-    # Views: the synthetic source over the demo room. A camera has no semantic detector
-    # here, so the rule-based stack would see nothing (see docs/limo.md).
-    views = SyntheticViewSource(demo_world())
+    # Views: the synthetic source over the demo room, or the camera with the marker
+    # detector (the rule-based stack needs detections, see docs/limo.md)
+    views: Any = SyntheticViewSource(demo_world())
+    camera: dict[str, Any] = {}
+    if args.detector == "aruco":
+        from maconav.robots.markers import ArucoDetector, MarkedFloor, MarkerError, MarkerTable
+
+        if args.markers is None:
+            raise ConfigError("--detector aruco needs --markers FILE (the marker table)")
+        try:
+            table = MarkerTable.load(args.markers)
+        except MarkerError as exc:
+            raise ConfigError(str(exc)) from None
+        camera = {"detector": ArucoDetector(table),
+                  "free_space": MarkedFloor(table.camera, args.step)}
     robot: Any
     if args.robot == "limo-serial":
         from maconav.robots.limo import LimoSerialRobot
@@ -258,6 +277,11 @@ def _run_real(args: argparse.Namespace) -> int:
         if not args.port:
             raise ConfigError("--robot limo-serial needs --port (e.g. /dev/ttyTHS1, or the "
                               "path maconav limo-emulator prints)")
+        if camera:
+            from maconav.robots.camera import CameraViewSource, UVCCamera
+
+            index = int(args.camera) if args.camera.isdigit() else args.camera
+            views = CameraViewSource(UVCCamera(index), **camera)
         robot = LimoSerialRobot(args.port, step_m=args.step, view_source=views)
     else:
         from maconav.robots.rosbridge import RosbridgeRobot
@@ -268,7 +292,11 @@ def _run_real(args: argparse.Namespace) -> int:
             port = int(args.port or 9090)
         except ValueError:
             raise ConfigError(f"--port for rosbridge is a number, got {args.port!r}") from None
-        robot = RosbridgeRobot(args.host, port, step_m=args.step, view_source=views)
+        robot = (RosbridgeRobot(args.host, port, step_m=args.step,
+                                detector=camera["detector"],
+                                camera_options={"free_space": camera["free_space"]})
+                 if camera else RosbridgeRobot(args.host, port, step_m=args.step,
+                                               view_source=views))
     with robot:
         record = run_on_robot(config, robot, instruction,
                               on_event=lambda event: _print_event(0, event))

@@ -18,12 +18,13 @@ Frames come from a :class:`FrameSource`:
   topic, :class:`~maconav.robots.rosbridge.RosbridgeRobot`); stale frames are flushed
   by waiting for frames that arrive after the grab began.
 
-**Detections.** A real camera has no semantic detector here: ``View.detections`` (and
-``View.free``) stay EMPTY unless you pass a ``detector`` — any callable taking an
-H×W×3 ``uint8`` RGB frame and returning ``list[Detection]`` in the camera's
-egocentric frame (metres forward, metres left), see :class:`Detector`. Without one,
-only agents that read pixels (the LLM observer with vision) learn anything from the
-views.
+**Detections.** ``View.detections`` (and ``View.free``) stay EMPTY unless you pass a
+``detector`` — any callable taking an H×W×3 ``uint8`` RGB frame and returning
+``list[Detection]`` in the camera's egocentric frame (metres forward, metres left),
+see :class:`Detector` — and ``free_space``. Markers need no model weights:
+:class:`~maconav.robots.markers.ArucoDetector` with
+:class:`~maconav.robots.markers.MarkedFloor`. Without a detector, only agents that
+read pixels (the LLM observer with vision) learn anything from the views.
 
 >>> from maconav.types import Direction
 >>> [d.value for d in VIEW_ORDER]
@@ -62,9 +63,9 @@ def _wrap(angle: float) -> float:
 @runtime_checkable
 class Detector(Protocol):
     """Frame → detections. ``frame`` is H×W×3 ``uint8`` RGB; detections are in the
-    camera's egocentric frame (``forward``, ``left`` in metres). Nothing in maconav
-    implements one for real cameras: bring your own (an open-vocabulary detector with
-    depth, ArUco markers on the targets, ...)."""
+    camera's egocentric frame (``forward``, ``left`` in metres). maconav has
+    :class:`~maconav.robots.markers.ArucoDetector` (fiducial markers on the targets);
+    bring your own for anything else (an open-vocabulary detector with depth, ...)."""
 
     def __call__(self, frame: np.ndarray) -> list[Detection]: ...
 
@@ -307,7 +308,8 @@ class CameraViewSource:
     ``encoding`` (``"png"`` — what the LLM observer expects — or ``"jpeg"``).
 
     ``View.detections`` stay empty unless ``detector`` is given (see the module
-    docstring); ``View.free`` is always empty (no depth is used).
+    docstring); ``View.free`` stays empty unless ``free_space`` (detections → walkable
+    (forward, left) points, e.g. :class:`~maconav.robots.markers.MarkedFloor`) is given.
     """
 
     def __init__(
@@ -315,6 +317,7 @@ class CameraViewSource:
         frames: FrameSource,
         *,
         detector: Detector | Callable[[np.ndarray], Sequence[Detection]] | None = None,
+        free_space: Callable[[list[Detection]], list[tuple[float, float]]] | None = None,
         settle_s: float = 0.3,
         encoding: str = "png",
         jpeg_quality: int = 90,
@@ -324,6 +327,7 @@ class CameraViewSource:
             raise ValueError(f"encoding must be 'png' or 'jpeg', got {encoding!r}")
         self.frames = frames
         self.detector = detector
+        self.free_space = free_space
         self.settle_s = settle_s
         self.encoding = encoding
         self.jpeg_quality = jpeg_quality
@@ -352,8 +356,9 @@ class CameraViewSource:
         for d in detections:
             if not isinstance(d, Detection):
                 raise RobotError(f"the detector returned {type(d).__name__}, not Detection")
+        free = self.free_space(detections) if self.free_space is not None else []
         return View(direction=direction, yaw=_wrap(heading), detections=detections,
-                    rgb_png=encode_frame(frame, self.encoding, self.jpeg_quality))
+                    free=free, rgb_png=encode_frame(frame, self.encoding, self.jpeg_quality))
 
     #: turns one four-view capture costs (three to look round, one back)
     panorama_turns = 4
