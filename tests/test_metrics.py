@@ -247,7 +247,7 @@ def test_mission_seconds_and_view_turns() -> None:
     # 2 panoramas · 10.75 s + 3 front views · 0.5 s = 23 s of looking; 1.5 s of LLM.
     r = report([(0, [(3.0, 0.0)])], [(0, 0), (1, 0), (2, 0), (2, 0), (2, 0)], [F, F, L, S])
     views = ViewCounts(panoramas=2, front_views=3)
-    assert mission_seconds(r, views, 1.5, PROFILE) == pytest.approx(28.5)
+    assert mission_seconds(r.actions, views, 1.5, PROFILE) == pytest.approx(28.5)
     assert view_turns(views, PROFILE) == 8
     m = episode_metrics(r, views=views, llm_latency_s=1.5, profile=PROFILE)
     assert (m.mission_s, m.view_turns, m.panoramas) == (pytest.approx(28.5), 8, 2)

@@ -176,6 +176,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="a fake Limo base on a pseudo-terminal (see --help)")
     sub.add_parser("rosbridge-server", add_help=False,
                    help="a simulated base behind a rosbridge websocket (see --help)")
+    rp = sub.add_parser("replay", help="render and re-score an MCAP flight record")
+    rp.add_argument("file", type=Path, metavar="FILE", help="a flight.mcap of a robot run")
+    rp.add_argument("--png", type=Path, help="where the map with the path goes "
+                                             "(default FILE with .png)")
+    rp.add_argument("--timing", metavar="PROFILE", help="mission clock profile (default limo)")
+    rp.add_argument("--json", action="store_true", help="last stdout line: the score as JSON")
     sub.add_parser("suites", help="list the registered suites")
     rep = sub.add_parser("report", help="Markdown tables and PNG figures of finished runs")
     rep.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
@@ -297,13 +303,38 @@ def _run_real(args: argparse.Namespace) -> int:
                                 camera_options={"free_space": camera["free_space"]})
                  if camera else RosbridgeRobot(args.host, port, step_m=args.step,
                                                view_source=views))
+    flight = (args.out or default_run_dir(config)) / "flight.mcap"
     with robot:
         record = run_on_robot(config, robot, instruction,
-                              on_event=lambda event: _print_event(0, event))
+                              on_event=lambda event: _print_event(0, event), flight=flight)
         pose = robot.pose()
     print(f"\ninstruction: {instruction}")
     print(f"outcome: {record.final_phase} ({record.reason}); {len(record.steps)} actions; "
           f"odometry pose ({pose.x:.2f} m, {pose.y:.2f} m, {pose.theta:.2f} rad)")
+    print(f"flight record: {flight} (maconav replay {flight})")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from maconav.eval.replay import ReplayError, read_flight, render, rescore
+    from maconav.robots.timing import get_profile
+
+    try:
+        flight = read_flight(args.file)
+    except ReplayError as exc:
+        raise ConfigError(str(exc)) from None
+    for line in flight.trace:
+        print(line)
+    score = rescore(flight, get_profile(args.timing or "limo"))
+    print(f"\n{score.final_phase}: {score.actions} actions ({score.moves} moves, "
+          f"{score.turns} turns, {score.blocked} blocked), {score.panoramas} panoramas, "
+          f"{score.front_views} front views, {score.view_turns} view turns, path "
+          f"{score.path_m:.2f} m, mission {score.mission_s:.1f} s; "
+          f"{'consistent with' if score.consistent else 'DIFFERS from'} the episode summary")
+    png = render(flight, args.png or args.file.with_suffix(".png"))
+    print(f"rendered: {png}")
+    if args.json:
+        print(score.model_dump_json())
     return 0
 
 
@@ -454,7 +485,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 _COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate, "report": _cmd_report,
              "transfer": _cmd_transfer,
-             "suites": _cmd_suites, "compare": _cmd_compare}
+             "suites": _cmd_suites, "compare": _cmd_compare, "replay": _cmd_replay}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

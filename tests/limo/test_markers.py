@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from maconav.config import RunConfig
+from maconav.eval.replay import read_flight, rescore
 from maconav.eval.runner import run_on_robot
 from maconav.robots.camera import CameraViewSource
 from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource, demo_world
@@ -117,7 +118,7 @@ def test_the_emulator_camera_sees_the_demo_room() -> None:
 
 
 @pytest.mark.slow
-def test_an_emulator_episode_from_pixels_to_done() -> None:
+def test_an_emulator_episode_from_pixels_to_done(tmp_path) -> None:
     world = demo_world()
     table, placements = room_markers(world)
     with LimoEmulator(world=world, **FAST_BASE) as base:
@@ -129,10 +130,14 @@ def test_an_emulator_episode_from_pixels_to_done() -> None:
                              driver_options=dict(FAST, blocked_timeout_s=3.0),
                              client_options={"max_age_s": 1.0, "watchdog_s": 1.0}) as robot:
             record = run_on_robot(RunConfig(), robot, "go to the red chair, then go to the "
-                                  "blue box, then go to the green plant")
+                                  "blue box, then go to the green plant",
+                                  flight=tmp_path / "flight.mcap")
     assert record.final_phase == "DONE", record.reason
     assert record.panoramas >= 3 and record.front_views > 0  # auto → on-demand
     assert record.view_turns == 4 * record.panoramas
+    flight = read_flight(tmp_path / "flight.mcap")
+    assert flight.images == 4 * record.panoramas + record.front_views  # every frame, PNG
+    assert rescore(flight).consistent
 
 
 def test_the_example_table_is_the_demo_room() -> None:

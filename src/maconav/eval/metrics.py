@@ -113,17 +113,18 @@ def view_turns(views: ViewCounts, profile: TimingProfile = LIMO) -> int:
     return views.panoramas * profile.panorama_turns
 
 
-def mission_seconds(report: JudgeReport, views: ViewCounts, llm_latency_s: float = 0.0,
+def mission_seconds(actions: Sequence[str], views: ViewCounts, llm_latency_s: float = 0.0,
                     profile: TimingProfile = LIMO) -> float:
-    """mission_s = motion + view turns + captures + LLM latency, seconds:
+    """mission_s = motion + view turns + captures + LLM latency, seconds (``actions``
+    are action names, as in ``JudgeReport.actions``):
 
     #MoveForward · move_s + #TurnLeft/Right · turn_s (Stop costs nothing)
     + panoramas · panorama_s (``panorama_turns`` turns, a settle after each turn but
     the last, 4 frames) + front views · capture_s + ``llm_latency_s`` (the sum of the
     episode's call records' latencies). Blocked MoveForwards cost a full move.
     """
-    moves = sum(a == "MoveForward" for a in report.actions)
-    turns = sum(a in ("TurnLeft", "TurnRight") for a in report.actions)
+    moves = sum(a == "MoveForward" for a in actions)
+    turns = sum(a in ("TurnLeft", "TurnRight") for a in actions)
     return (moves * profile.move_s + turns * profile.turn_s
             + views.panoramas * profile.panorama_s() + views.front_views * profile.capture_s
             + llm_latency_s)
@@ -245,7 +246,7 @@ def episode_metrics(
         wall_s=wall_s,
         panoramas=views.panoramas,
         view_turns=view_turns(views, profile),
-        mission_s=mission_seconds(report, views, llm_latency_s, profile),
+        mission_s=mission_seconds(report.actions, views, llm_latency_s, profile),
     )
 
 

@@ -197,9 +197,27 @@ def run_episode(
 
 
 def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
-                 on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
+                 on_event: Callable[[TraceEvent], None] | None = None,
+                 flight: Path | None = None) -> EpisodeRecord:
     """One episode of ``config.ablation``'s stack (LLM roles included) on any Robot, e.g.
-    a real base: no suite, no judge, so no metrics; the record and the trace only."""
+    a real base: no suite, no judge, so no metrics; the record and the trace only.
+    ``flight``: write the MCAP flight record there (:mod:`maconav.robots.recorder`)."""
+    if flight is not None:
+        from maconav.robots.recorder import FlightRecorder, RecordingRobot
+
+        recorder = FlightRecorder(flight)
+        try:
+            with RecordingRobot(robot, recorder) as recording:
+                def both(event: TraceEvent) -> None:
+                    recorder.trace(event)
+                    if on_event is not None:
+                        on_event(event)
+
+                record = run_on_robot(config, recording, instruction, both)
+                recorder.episode(record)
+                return record
+        finally:
+            recorder.close()
     master = get_ablation(config.ablation).build(config, robot.step_m)
     runtime = llm_runtime(config.llm)
     try:
