@@ -390,3 +390,15 @@ def test_chain_episode_over_rosbridge() -> None:
         plant = next(o for o in world.objects if o.label == "plant")
         fx, fy = x + 0.25 * math.cos(yaw), y + 0.25 * math.sin(yaw)
         assert math.hypot(fx - plant.i * 0.25, fy - plant.j * 0.25) < 0.05
+
+
+def test_the_front_view_costs_no_turn(server) -> None:
+    with make_robot(server) as robot:
+        robot.reset()
+        before = server.ground_truth()[2]
+        views = robot.observe_front()
+        after = server.ground_truth()[2]
+        assert robot.panorama_turns == 4 and robot.view_turns == 0
+    assert [v.direction.value for v in views.views] == ["front"] and views.turns_used == 0
+    assert abs(angle_deg(after - before)) < 0.5
+    assert hue_error(view_hue(views.views[0].rgb_png), heading_hue(before)) <= 3
