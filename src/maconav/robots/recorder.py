@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import math
+import queue
 import threading
 import time
 from pathlib import Path
@@ -88,7 +89,8 @@ def _vector(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> dict[str, float]:
 
 
 class FlightRecorder:
-    """Writes the topics of the module docstring to ``path`` (thread-safe)."""
+    """Writes the topics of the module docstring to ``path`` (thread-safe; a writer
+    thread does the serialising, ``close()`` drains it and finishes the file)."""
 
     def __init__(self, path: str | Path) -> None:
         try:
@@ -104,21 +106,33 @@ class FlightRecorder:
         store = get_typestore(Stores.ROS2_HUMBLE)
         self._schemas = {topic: self._writer.register_msgdef(
             kind, ros2_msgdef(store.generate_msgdef(kind)[0])) for topic, kind in TOPICS.items()}
-        self._lock = threading.Lock()
         self._seq: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._closed = False
+        # messages are serialised and compressed by a writer thread, so a control loop
+        # that records its commands only pays for a queue put
+        self._queue: queue.SimpleQueue[tuple[str, dict[str, Any], int] | None] = \
+            queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name="flight-writer",
+                                        daemon=True)
+        self._thread.start()
 
     def write(self, topic: str, message: dict[str, Any], ns: int | None = None) -> None:
-        ns = time.time_ns() if ns is None else ns
-        with self._lock:
-            if self._closed:
-                return
+        if not self._closed:
+            self._queue.put((topic, message, time.time_ns() if ns is None else ns))
+
+    def _drain(self) -> None:
+        while (item := self._queue.get()) is not None:
+            topic, message, ns = item
             seq = self._seq.get(topic, 0)
             self._seq[topic] = seq + 1
             self.counts[topic] = self.counts.get(topic, 0) + 1
-            self._writer.write_message(topic, self._schemas[topic], message, log_time=ns,
-                                       publish_time=ns, sequence=seq)
+            try:
+                self._writer.write_message(topic, self._schemas[topic], message,
+                                           log_time=ns, publish_time=ns, sequence=seq)
+            except Exception as exc:  # noqa: BLE001 - reported by close()
+                self.error = self.error or exc
 
     # -- typed helpers --------------------------------------------------------------------
 
@@ -183,12 +197,17 @@ class FlightRecorder:
             "llm_latency_s": sum(c.latency_s for c in record.calls)})})
 
     def close(self) -> None:
-        with self._lock:
-            if self._closed:
-                return
-            self._closed = True
-            self._writer.finish()
-            self._file.close()
+        """Write what is queued, finish the file; RobotError if a message failed."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(None)
+        self._thread.join()
+        self._writer.finish()
+        self._file.close()
+        if self.error is not None:
+            raise RobotError(f"the flight recorder could not write {self.path}: "
+                             f"{self.error}") from self.error
 
 
 def _occupancy(graph: dict[str, Any]) -> dict[str, Any]:
