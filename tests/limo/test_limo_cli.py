@@ -24,8 +24,9 @@ def test_run_on_the_emulated_limo_reaches_the_three_targets(capsys, tmp_path) ->
         code = main(["run", "--robot", "limo-serial", "--port", emulator.path,
                      "--out", str(tmp_path)])
         last = emulator.last_command
-    out = capsys.readouterr().out
-    assert code == 0
+    captured = capsys.readouterr()
+    out = captured.out
+    assert code == 0, captured.err
     assert "outcome: DONE" in out and "EVALUATION → DONE" in out
     assert last is not None and (last.linear_mmps, last.angular_mradps) == (0, 0)  # stopped
     flight = tmp_path / "flight.mcap"
