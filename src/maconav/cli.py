@@ -129,6 +129,11 @@ def _parser() -> argparse.ArgumentParser:
                         help="your own agents: the callable takes the run config and returns "
                              "a mapping role → agent (planner, observer, executor, memory, "
                              "local_reflector, global_reflector); other roles keep the stack")
+    common.add_argument("--view-policy", choices=("every-step", "on-demand"),
+                        help="panorama at every step, or on demand with the front view in "
+                             "between (default: on-demand where a panorama costs turns)")
+    common.add_argument("--timing", metavar="PROFILE",
+                        help="mission clock timing profile: limo (default) or a .toml file")
     llm = common.add_argument_group("LLM backends (default: rule-based agents, no model)")
     llm.add_argument("--llm", metavar="BASE_URL",
                      help="an OpenAI-compatible /v1 root for every LLM role ('mirror': no "
@@ -159,6 +164,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--instruction", help="real robots: what to do (default: the demo "
                                            "room's three targets); a suite's episodes bring "
                                            "their own")
+    run.add_argument("--detector", choices=("aruco",),
+                     help="real robots: detect fiducial markers in the camera frames "
+                          "instead of the demo room's synthetic views (needs --markers)")
+    run.add_argument("--markers", type=Path, metavar="FILE",
+                     help="the marker table (markers.toml, docs/limo.md#markers)")
+    run.add_argument("--camera", default="0", metavar="INDEX",
+                     help="limo-serial with --detector: the UVC camera (default 0)")
     run.add_argument("--step", type=_positive, default=0.25,
                      help="real robots: δ, metres per MoveForward (default 0.25)")
     run.add_argument("--render", nargs="?", const=True, metavar="GIF",
@@ -225,6 +237,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="a fake Limo base on a pseudo-terminal (see --help)")
     sub.add_parser("rosbridge-server", add_help=False,
                    help="a simulated base behind a rosbridge websocket (see --help)")
+    rp = sub.add_parser("replay", help="render and re-score an MCAP flight record")
+    rp.add_argument("file", type=Path, metavar="FILE", help="a flight.mcap of a robot run")
+    rp.add_argument("--png", type=Path, help="where the map with the path goes "
+                                             "(default FILE with .png)")
+    rp.add_argument("--timing", metavar="PROFILE", help="mission clock profile (default limo)")
+    rp.add_argument("--json", action="store_true", help="last stdout line: the score as JSON")
     sub.add_parser("suites", help="list the registered suites")
     rep = sub.add_parser("report", help="Markdown tables and PNG figures of finished runs")
     rep.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
@@ -252,6 +270,10 @@ def _config(args: argparse.Namespace, required: Sequence[str] = (), **flags: Any
     ) if value is not None}
     if llm:
         overrides["llm"] = llm
+    if args.view_policy is not None:
+        overrides["master"] = {"view_policy": args.view_policy}
+    if args.timing is not None:
+        overrides["timing"] = args.timing
     config = load_config(args.config, overrides)
     missing = [name for name in required if name not in config.model_fields_set]
     if missing:
@@ -341,9 +363,21 @@ def _run_real(args: argparse.Namespace) -> int:
     check_ablation(config)
     instruction = args.instruction or ("go to the red chair, then go to the blue box, then "
                                        "go to the green plant")
-    # Views: the synthetic source over the demo room. A camera has no semantic detector
-    # here, so the rule-based stack would see nothing (see docs/limo.md).
-    views = SyntheticViewSource(demo_world())
+    # Views: the synthetic source over the demo room, or the camera with the marker
+    # detector (the rule-based stack needs detections, see docs/limo.md)
+    views: Any = SyntheticViewSource(demo_world())
+    camera: dict[str, Any] = {}
+    if args.detector == "aruco":
+        from maconav.robots.markers import ArucoDetector, MarkedFloor, MarkerError, MarkerTable
+
+        if args.markers is None:
+            raise ConfigError("--detector aruco needs --markers FILE (the marker table)")
+        try:
+            table = MarkerTable.load(args.markers)
+        except MarkerError as exc:
+            raise ConfigError(str(exc)) from None
+        camera = {"detector": ArucoDetector(table),
+                  "free_space": MarkedFloor(table.camera, args.step)}
     robot: Any
     if args.robot == "limo-serial":
         from maconav.robots.limo import LimoSerialRobot
@@ -351,6 +385,11 @@ def _run_real(args: argparse.Namespace) -> int:
         if not args.port:
             raise ConfigError("--robot limo-serial needs --port (e.g. /dev/ttyTHS1, or the "
                               "path maconav limo-emulator prints)")
+        if camera:
+            from maconav.robots.camera import CameraViewSource, UVCCamera
+
+            index = int(args.camera) if args.camera.isdigit() else args.camera
+            views = CameraViewSource(UVCCamera(index), **camera)
         robot = LimoSerialRobot(args.port, step_m=args.step, view_source=views)
     else:
         from maconav.robots.rosbridge import RosbridgeRobot
@@ -361,14 +400,43 @@ def _run_real(args: argparse.Namespace) -> int:
             port = int(args.port or 9090)
         except ValueError:
             raise ConfigError(f"--port for rosbridge is a number, got {args.port!r}") from None
-        robot = RosbridgeRobot(args.host, port, step_m=args.step, view_source=views)
+        robot = (RosbridgeRobot(args.host, port, step_m=args.step,
+                                detector=camera["detector"],
+                                camera_options={"free_space": camera["free_space"]})
+                 if camera else RosbridgeRobot(args.host, port, step_m=args.step,
+                                               view_source=views))
+    flight = (args.out or default_run_dir(config)) / "flight.mcap"
     with robot:
         record = run_on_robot(config, robot, instruction,
-                              on_event=lambda event: _print_event(0, event))
+                              on_event=lambda event: _print_event(0, event), flight=flight)
         pose = robot.pose()
     print(f"\ninstruction: {instruction}")
     print(f"outcome: {record.final_phase} ({record.reason}); {len(record.steps)} actions; "
           f"odometry pose ({pose.x:.2f} m, {pose.y:.2f} m, {pose.theta:.2f} rad)")
+    print(f"flight record: {flight} (maconav replay {flight})")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from maconav.eval.replay import ReplayError, read_flight, render, rescore
+    from maconav.robots.timing import get_profile
+
+    try:
+        flight = read_flight(args.file)
+    except ReplayError as exc:
+        raise ConfigError(str(exc)) from None
+    for line in flight.trace:
+        print(line)
+    score = rescore(flight, get_profile(args.timing or "limo"))
+    print(f"\n{score.final_phase}: {score.actions} actions ({score.moves} moves, "
+          f"{score.turns} turns, {score.blocked} blocked), {score.panoramas} panoramas, "
+          f"{score.front_views} front views, {score.view_turns} view turns, path "
+          f"{score.path_m:.2f} m, mission {score.mission_s:.1f} s; "
+          f"{'consistent with' if score.consistent else 'DIFFERS from'} the episode summary")
+    png = render(flight, args.png or args.file.with_suffix(".png"))
+    print(f"rendered: {png}")
+    if args.json:
+        print(score.model_dump_json())
     return 0
 
 
@@ -594,7 +662,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 _COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate, "report": _cmd_report,
              "transfer": _cmd_transfer,
-             "suites": _cmd_suites, "compare": _cmd_compare}
+             "suites": _cmd_suites, "compare": _cmd_compare, "replay": _cmd_replay}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

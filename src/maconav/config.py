@@ -20,9 +20,10 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, SecretStr, ValidationError
+from pydantic import Field, SecretStr, ValidationError, field_validator
 
 from maconav.master import MasterConfig
+from maconav.robots.timing import get_profile
 from maconav.types import Model
 
 if sys.version_info >= (3, 11):
@@ -116,9 +117,17 @@ class RunConfig(Model):
         default=None, description="MODULE:CALLABLE: your own agents; the callable takes "
                                   "this config and returns role → agent (roles left out keep "
                                   "the configured stack)")
+    timing: str = Field(default="limo", description="the mission clock's timing profile: "
+                        "a built-in name or a .toml file (maconav.robots.timing)")
     master: MasterConfig = Field(default_factory=MasterConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     llm: LLMConfig = Field(default_factory=LLMConfig)
+
+    @field_validator("timing")
+    @classmethod
+    def _known_profile(cls, value: str) -> str:
+        get_profile(value)  # a clear error now rather than after the first episode
+        return value
 
 
 def _env_overrides(environ: Mapping[str, str]) -> dict[str, Any]:

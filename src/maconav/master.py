@@ -39,6 +39,7 @@ from maconav.agents.protocols import (
 )
 from maconav.coordination import FIXED_PIPELINE, MASTER, ChooseSubtask, Coordination
 from maconav.llm.accounting import CallLedger
+from maconav.map import GeoTopoMap
 from maconav.robots.base import Robot
 from maconav.types import (
     Action,
@@ -59,6 +60,7 @@ from maconav.types import (
     TraceEvent,
     Usage,
 )
+from maconav.view_policy import PolicySetting, make_view_policy
 
 __all__ = ["TERMINAL", "TRANSITIONS", "EpisodeState", "Master", "MasterConfig", "Phase",
            "Transition"]
@@ -90,6 +92,12 @@ class MasterConfig(Model):
         default=True, description="false: no Master (the no-master ablation): the agents "
         "run as a fixed pipeline: subtasks in plan order, only the focused one verified, no "
         "reflection, no memory checks, outcomes never compared with expectations")
+    view_policy: PolicySetting = Field(default="auto", description="every-step, on-demand, "
+                                       "or auto: on-demand where a panorama costs turns")
+    view_every_k: int = Field(default=10, ge=1, description="on-demand: a panorama at "
+                              "least every k actions")
+    view_near_steps: float = Field(default=2.0, ge=0, description="on-demand: a candidate "
+                                   "within this many δ triggers one panorama")
 
 
 @dataclass
@@ -193,6 +201,7 @@ class Master:
         self.coordination: Coordination = coordination or (
             MASTER if self.config.coordination else FIXED_PIPELINE)
         self.hooks = _ExecutorHooks.of(executor)
+        self.views = make_view_policy(self.config.view_policy)  # remade per episode
         self.handlers: dict[Phase, Callable[[Robot, EpisodeState], Transition]] = {
             Phase.PLANNING: self._planning,
             Phase.PERCEPTION: self._perception,
@@ -233,6 +242,9 @@ class Master:
         self.executor.reset(robot.pose())
         if self.local is not None:
             self.local.reset()
+        cfg = self.config
+        self.views = make_view_policy(cfg.view_policy, robot, every_k=cfg.view_every_k,
+                                      near_steps=cfg.view_near_steps)
         phase = Phase.PLANNING
         while phase not in TERMINAL:
             started = time.perf_counter()
@@ -260,7 +272,8 @@ class Master:
             instruction=instruction, plan=state.plan, steps=state.steps,
             trace=state.trace,
             final_phase=phase.value, reason=state.reason, subtasks_done=state.done,
-            view_turns=state.view_turns, wall_env_s=state.wall_env_s,
+            view_turns=state.view_turns, panoramas=self.views.panoramas,
+            front_views=self.views.front_views, wall_env_s=state.wall_env_s,
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
             extra={} if view is None else {
@@ -300,7 +313,9 @@ class Master:
     def _perception(self, robot: Robot, state: EpisodeState) -> Transition:
         state.focus = self.coordination.focus(state.pending(), self.hooks.choose,
                                               self.memory.history)
-        views = self._timed_env(state, robot.observe)
+        world = self.hooks.map_view()
+        views = self._timed_env(state, lambda: self.views.capture(
+            robot, state, world if isinstance(world, GeoTopoMap) else None))
         state.view_turns += views.turns_used
         state.description = self.observer.describe(views, state.focus)
         return Transition(Phase.ACTION, "observer",

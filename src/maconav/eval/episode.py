@@ -25,10 +25,11 @@ from pydantic import Field
 from maconav.config import RunConfig
 from maconav.eval.ablation_rows import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
-from maconav.eval.metrics import EpisodeMetrics, episode_metrics
+from maconav.eval.metrics import EpisodeMetrics, ViewCounts, episode_metrics
 from maconav.eval.reflection import reflection_counts
 from maconav.experience import ExperienceBank
 from maconav.robots.proxy import RobotProxy
+from maconav.robots.timing import get_profile
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
@@ -65,6 +66,7 @@ class EpisodeResult(Model):
         """Everything but the timings: equal across reruns of the same config and seed."""
         data = self.model_dump(mode="json", exclude={"timing"})
         data["metrics"].pop("wall_s", None)
+        data["metrics"].pop("mission_s", None)  # holds the LLM calls' latency
         for usage in data["llm"].values():
             usage.pop("latency_s", None)
         return data
@@ -148,7 +150,7 @@ def run_episode(
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
         # agents get the Robot protocol alone; only a privileged reference reads the grid
-        agents_robot = robot if ablation.privileged else RobotProxy(robot)
+        agents_robot = robot if ablation.privileged else RobotProxy.of(robot)
         record = navigator.run_episode(agents_robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
@@ -157,7 +159,11 @@ def run_episode(
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
                               llm_calls=usage.calls, prompt_tokens=usage.prompt_tokens,
                               completion_tokens=usage.completion_tokens,
-                              cost_usd=usage.cost_usd, reflection=reflection)
+                              cost_usd=usage.cost_usd, reflection=reflection,
+                              views=ViewCounts(panoramas=record.panoramas,
+                                               front_views=record.front_views),
+                              llm_latency_s=sum(c.latency_s for c in record.calls),
+                              profile=get_profile(config.timing))
     if on_calls is not None:
         on_calls(record.calls)
     if on_record is not None:

@@ -69,16 +69,34 @@ def episode_instruction(config: RunConfig, index: int) -> str:
 
 
 def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
-                 on_event: Callable[[TraceEvent], None] | None = None) -> EpisodeRecord:
+                 on_event: Callable[[TraceEvent], None] | None = None,
+                 flight: Path | None = None) -> EpisodeRecord:
     """One episode of ``config.ablation``'s stack (LLM roles included) on any Robot, e.g.
-    a real base: no suite, no judge, so no metrics; the record and the trace only."""
+    a real base: no suite, no judge, so no metrics; the record and the trace only.
+    ``flight``: write the MCAP flight record there (:mod:`maconav.robots.recorder`)."""
+    if flight is not None:
+        from maconav.robots.recorder import FlightRecorder, RecordingRobot
+
+        recorder = FlightRecorder(flight)
+        try:
+            with RecordingRobot(robot, recorder) as recording:
+                def both(event: TraceEvent) -> None:
+                    recorder.trace(event)
+                    if on_event is not None:
+                        on_event(event)
+
+                record = run_on_robot(config, recording, instruction, both)
+                recorder.episode(record)
+                return record
+        finally:
+            recorder.close()
     get_ablation(config.ablation).check_agents_option(config)
     runtime = llm_runtime(config.llm)
     try:
         master = get_ablation(config.ablation).master_for(config, robot.step_m,
                                                           runtime=runtime)
         robot.reset()
-        return master.run_episode(RobotProxy(robot), instruction, on_event=on_event)
+        return master.run_episode(RobotProxy.of(robot), instruction, on_event=on_event)
     finally:
         if runtime is not None:
             runtime.close()
@@ -311,7 +329,7 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object
     """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
-            "cost_usd", "wall_s"]
+            "cost_usd", "wall_s", "mission_s", "view_turns", "panoramas_per_action"]
     data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()

@@ -14,7 +14,7 @@ sees it, so ground truth is out of the agents' reach rather than merely unused.
 
 from __future__ import annotations
 
-from maconav.robots.base import Robot
+from maconav.robots.base import FrontViewRobot, Robot
 from maconav.types import Action, ActionOutcome, Pose, Views
 
 
@@ -22,11 +22,21 @@ class RobotProxy:
     """Forwards the Robot protocol (``step_m``, reset, pose, observe, execute, close) to
     ``robot``; no other attribute of ``robot`` is reachable through it."""
 
-    __slots__ = ("__robot", "step_m")
+    __slots__ = ("__robot", "panorama_turns", "step_m")
 
     def __init__(self, robot: Robot) -> None:
         self.__robot = robot
         self.step_m = robot.step_m
+        #: in-place turns a panorama costs (what the view policy weighs; 0 if not said)
+        self.panorama_turns: int = getattr(robot, "panorama_turns", 0)
+
+    @staticmethod
+    def of(robot: Robot) -> RobotProxy:
+        """The proxy for ``robot``: with ``observe_front`` when the robot has it."""
+        return FrontViewProxy(robot) if isinstance(robot, FrontViewRobot) else RobotProxy(robot)
+
+    def _inner(self) -> Robot:
+        return self.__robot
 
     def reset(self) -> Pose:
         return self.__robot.reset()
@@ -51,3 +61,14 @@ class RobotProxy:
 
     def __repr__(self) -> str:
         return f"RobotProxy({type(self.__robot).__name__})"
+
+
+class FrontViewProxy(RobotProxy):
+    """A proxy that also forwards ``observe_front`` (the on-demand view policy's capture)."""
+
+    __slots__ = ()
+
+    def observe_front(self) -> Views:
+        inner = self._inner()
+        assert isinstance(inner, FrontViewRobot)
+        return inner.observe_front()
