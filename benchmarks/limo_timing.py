@@ -23,8 +23,9 @@ import time
 import numpy as np
 
 from maconav.robots.camera import CallbackFrames, CameraViewSource, encode_frame
-from maconav.robots.limo.emulator import LimoEmulator, World
+from maconav.robots.limo.emulator import LimoEmulator
 from maconav.robots.limo.serial import LimoSerialRobot
+from maconav.robots.views import World
 from maconav.types import Action, Pose
 
 

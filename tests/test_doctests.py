@@ -10,7 +10,7 @@ import pytest
 MODULES = [
     "maconav.master", "maconav.coordination", "maconav.agents.protocols",
     "maconav.agents.conformance", "maconav.agents.reflection", "maconav.eval.custom_agents",
-    "maconav.robots.base", "maconav.testing",
+    "maconav.robots.base", "maconav.robots.views", "maconav.testing",
 ]
 
 

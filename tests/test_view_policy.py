@@ -6,10 +6,10 @@ from __future__ import annotations
 import doctest
 
 import pytest
-from maconav.eval.ablation_rows import get_ablation
 
 from maconav import view_policy
 from maconav.config import ConfigError, RunConfig, load_config
+from maconav.eval.ablation_rows import get_ablation
 from maconav.map import CellStatus, GeoTopoMap
 from maconav.master import EpisodeState
 from maconav.robots.base import RobotError

@@ -10,9 +10,10 @@ from collections.abc import Iterator
 
 import pytest
 
-from maconav.robots.limo.emulator import LimoEmulator, World
+from maconav.robots.limo.emulator import LimoEmulator
 from maconav.robots.limo.protocol import Frame, FrameDecoder, encode
 from maconav.robots.limo.serial import LimoSerialRobot
+from maconav.robots.views import World
 
 #: Brisk but Limo-feasible gains (it does 1 m/s) so the sequences fit the test budget;
 #: the emulator's acceleration limits are raised to match.

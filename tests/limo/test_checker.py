@@ -15,7 +15,8 @@ from maconav.robots.checker import (
     check_robot,
     check_turns,
 )
-from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource
+from maconav.robots.limo.emulator import LimoEmulator
+from maconav.robots.views import SyntheticViewSource
 from maconav.tasks.suites import get_suite
 from maconav.types import (
     Action,

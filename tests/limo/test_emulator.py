@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from maconav.robots.limo.emulator import LimoEmulator, World, WorldObject
+from maconav.robots.limo.emulator import LimoEmulator
 from maconav.robots.limo.protocol import (
     FEEDBACK_IDS,
     EnableSerialControl,
@@ -23,6 +23,7 @@ from maconav.robots.limo.protocol import (
     SystemState,
     WheelOdometry,
 )
+from maconav.robots.views import World, WorldObject
 
 from .conftest import RawClient, open_world
 

@@ -7,7 +7,8 @@ import math
 from maconav.config import RunConfig
 from maconav.eval.ablation_rows import get_ablation
 from maconav.master import Phase
-from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource, demo_world
+from maconav.robots.limo.emulator import LimoEmulator
+from maconav.robots.views import SyntheticViewSource, demo_world
 from maconav.types import Action
 
 from .conftest import FAST_BASE, make_robot

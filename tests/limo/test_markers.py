@@ -14,7 +14,7 @@ from maconav.config import RunConfig
 from maconav.eval.replay import read_flight, rescore
 from maconav.eval.runner import run_on_robot
 from maconav.robots.camera import CameraViewSource
-from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource, demo_world
+from maconav.robots.limo.emulator import LimoEmulator
 from maconav.robots.limo.serial import LimoSerialRobot
 from maconav.robots.marker_render import (
     CameraPose,
@@ -30,6 +30,7 @@ from maconav.robots.markers import (
     MarkerError,
     MarkerTable,
 )
+from maconav.robots.views import SyntheticViewSource, demo_world
 from maconav.types import Detection
 
 from .conftest import FAST, FAST_BASE, make_robot

@@ -9,9 +9,10 @@ import time
 import pytest
 
 from maconav.robots.base import Robot, RobotError
-from maconav.robots.limo.emulator import LimoEmulator, SyntheticViewSource, World, WorldObject
+from maconav.robots.limo.emulator import LimoEmulator
 from maconav.robots.limo.protocol import FEEDBACK_IDS, ErrorBits, MotionCommand, MotionMode
 from maconav.robots.limo.serial import LimoSerialRobot
+from maconav.robots.views import SyntheticViewSource, World, WorldObject
 from maconav.types import Action, OutcomeStatus
 
 from .conftest import FAST, FAST_BASE, angle_deg, make_robot, needs_pyserial, open_world

@@ -354,7 +354,7 @@ def test_conformance_check_passes(server) -> None:
 
 
 def test_a_box_in_the_world_blocks_the_step() -> None:
-    from maconav.robots.limo.emulator import World, WorldObject
+    from maconav.robots.views import World, WorldObject
 
     world = World(cols=6, rows=5, start=(2, 2, 0), objects=(WorldObject("box", "red", 3, 2),))
     with make_server(world=world, start=None) as srv, make_robot(
@@ -373,7 +373,7 @@ def test_chain_episode_over_rosbridge() -> None:
     from maconav.config import RunConfig
     from maconav.eval.ablation_rows import get_ablation
     from maconav.master import Phase
-    from maconav.robots.limo.emulator import SyntheticViewSource, demo_world
+    from maconav.robots.views import SyntheticViewSource, demo_world
 
     world = demo_world()
     with make_server(world=world, start=None) as srv, make_robot(

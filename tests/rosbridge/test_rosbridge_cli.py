@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from maconav.cli import main
-from maconav.robots.limo.emulator import demo_world
 from maconav.robots.rosbridge_server import RosbridgeTestServer
+from maconav.robots.views import demo_world
 
 from .conftest import needs
 

@@ -22,7 +22,8 @@ import numpy as np
 from maconav.robots.markers import Intrinsics, MarkedObject, MarkerTable
 
 if TYPE_CHECKING:
-    from maconav.robots.limo.emulator import LimoEmulator, World
+    from maconav.robots.limo.emulator import LimoEmulator
+    from maconav.robots.views import World
 
 #: the quiet zone around the black square, in marker bits (4×4 markers are 6 bits wide)
 QUIET_BITS = 1

@@ -20,7 +20,7 @@ the part of an AgileX Limo under ROS 2 (``limo_base`` + the camera driver):
 
 An optional ``world`` (the Limo emulator's :class:`~maconav.robots.limo.emulator.World`)
 adds walls and objects that stall the wheels, for whole episodes with
-:class:`~maconav.robots.limo.emulator.SyntheticViewSource` views (the images stay
+:class:`~maconav.robots.views.SyntheticViewSource` views (the images stay
 synthetic colours). Fault switches live on :attr:`RosbridgeTestServer.faults`
 (:class:`Faults`), and
 :meth:`RosbridgeTestServer.drop` cuts every connection; the ground truth (world pose)
@@ -605,7 +605,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     world = None
     if args.world == "demo":
-        from maconav.robots.limo.emulator import demo_world
+        from maconav.robots.views import demo_world
 
         world = demo_world()
     server = RosbridgeTestServer(args.port, image_hz=args.image_hz, world=world,

@@ -15,10 +15,12 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "Faults": "emulator", "LimoEmulator": "emulator", "SyntheticViewSource": "emulator",
-    "World": "emulator", "WorldObject": "emulator", "demo_world": "emulator",
+    "Faults": "emulator", "LimoEmulator": "emulator",
     "ErrorBits": "protocol", "FrameDecoder": "protocol", "MotionMode": "protocol",
     "LimoSerialClient": "serial", "LimoSerialRobot": "serial", "ViewSource": "serial",
+    # the described room and its synthetic views live in maconav.robots.views
+    "SyntheticViewSource": "maconav.robots.views", "World": "maconav.robots.views",
+    "WorldObject": "maconav.robots.views", "demo_world": "maconav.robots.views",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -28,7 +30,8 @@ def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    where = module if module.startswith("maconav.") else f"{__name__}.{module}"
+    value = getattr(importlib.import_module(where), name)
     globals()[name] = value
     return value
 

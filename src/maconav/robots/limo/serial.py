@@ -77,7 +77,7 @@ class ViewSource(Protocol):
     report the turns in ``Views.turns_used``); it must return the views in the order
     front, right, back, left with ``Views.pose`` = the odometry pose they were taken at.
     The synthetic source for the emulator is
-    :class:`maconav.robots.limo.emulator.SyntheticViewSource`; a camera source (OpenCV
+    :class:`maconav.robots.views.SyntheticViewSource`; a camera source (OpenCV
     on the DaBai's UVC colour stream) plugs in here. ``capture_front`` returns the front
     view alone without turning (the on-demand view policy); ``panorama_turns`` says how
     many turns ``capture`` costs.
