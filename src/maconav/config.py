@@ -85,6 +85,15 @@ class LLMConfig(Model):
     cassette_mode: Literal["record", "replay", "auto"] = "auto"
     prices: Path | None = Field(default=None, description="JSON/TOML price table")
     spend_cap_usd: float | None = Field(default=None, ge=0)
+    on_failure: Literal["stop", "fallback"] = Field(
+        default="stop", description="after max_failures consecutive transport failures of a "
+        "role: stop the run, or answer with the rule-based agent for the rest of it")
+    max_failures: int = Field(default=3, ge=1, description="consecutive transport failures "
+                                                            "of one role that count as down")
+    check_servers: bool = Field(default=True, description="check every server (models, "
+                                "structured mode) before the first episode")
+    guard_steps: int = Field(default=8, ge=1, description="actions on a subtask without a "
+                             "new vertex before the progress guard steps in")
 
     def role(self, name: LLMRole) -> RoleLLMConfig | None:
         """The effective settings of one role, or None when it stays rule-based."""

@@ -400,7 +400,11 @@ class Experience(Model):
     a_corr: str
 
 
-CallStatus = Literal["ok", "reask", "fallback", "error", "cached"]
+CallStatus = Literal["ok", "reask", "fallback", "error", "cached", "guarded"]
+#: Why a record did not end in an accepted answer: the transport gave up, the reply was
+#: unusable (invalid, refused, cut off, impossible), the answer was not grounded in what
+#: the agent can see, the budget was spent, or the role's server is down for the run.
+CallFailure = Literal["transport", "reply", "grounding", "budget", "offline"]
 
 
 class CallRecord(Model):
@@ -418,6 +422,10 @@ class CallRecord(Model):
     transport_attempts: int = Field(default=1, ge=0,
                                     description="HTTP attempts (transport retries + 1)")
     error: str | None = Field(default=None, description="why it was re-asked or fell back")
+    failure: CallFailure | None = Field(default=None,
+                                        description="the kind of problem behind ``error``")
+    note: str | None = Field(default=None, description="what a check noticed about an "
+                             "accepted answer, e.g. where a plan differs from the rule parse")
 
     @property
     def is_call(self) -> bool:
@@ -429,7 +437,10 @@ class Usage(Model):
     """LLM cost accounting: totals over calls (zero for rule-based agents).
 
     ``calls`` counts requests that reached a model; ``fallbacks`` are calls answered by
-    the rule-based agent instead, ``cached`` calls a schedule skipped.
+    the rule-based agent instead, ``cached`` calls a schedule skipped. ``rejected``
+    counts valid answers that the grounding checks refused (each is re-asked or falls
+    back), ``guarded`` the subtasks the progress guard handed to the rule-based agent,
+    ``offline`` the fall-backs answered because the role's server was down for the run.
     """
 
     calls: int = 0
@@ -440,6 +451,9 @@ class Usage(Model):
     reasks: int = 0
     fallbacks: int = 0
     cached: int = 0
+    rejected: int = 0
+    guarded: int = 0
+    offline: int = 0
 
     def __add__(self, other: Usage) -> Usage:
         return Usage(**{k: getattr(self, k) + getattr(other, k) for k in Usage.model_fields})

@@ -35,7 +35,7 @@ def views(images: bool = False) -> Views:
 
 
 def test_the_prompt_numbers_detections_in_the_odometry_frame(ledger: CallLedger) -> None:
-    backend = ScriptedBackend([reply(summary="", relevant=[], target=-1)])
+    backend = ScriptedBackend([reply(summary="", relevant=[], target=2)])
     LLMObserver(backend, ledger).describe(views(), BALL)
     text = backend.requests[0].messages[1].text()
     assert "Looking for: red ball" in text and "s0: go to the red ball" in text
@@ -60,9 +60,9 @@ def test_the_model_chooses_target_and_salience_the_sensor_keeps_geometry(
 def test_an_index_out_of_range_is_reasked(ledger: CallLedger) -> None:
     backend = ScriptedBackend([reply(summary="", relevant=[], target=5),
                                reply(summary="", relevant=[7], target=-1),
-                               reply(summary="", relevant=[], target=-1)])
+                               reply(summary="", relevant=[], target=2)])
     described = LLMObserver(backend, ledger).describe(views(), BALL)
-    assert described.target is None
+    assert described.target is not None and described.target.phrase() == "red ball"
     assert [r.status for r in ledger.records] == ["reask", "reask", "ok"]
     assert "target" in ledger.records[0].error and "relevant" in ledger.records[1].error
 
@@ -74,7 +74,7 @@ def test_the_rule_based_description_is_the_fallback(ledger: CallLedger) -> None:
 
 
 def test_vision_sends_the_images_by_absolute_heading(ledger: CallLedger) -> None:
-    backend = ScriptedBackend([reply(summary="", relevant=[], target=-1)])
+    backend = ScriptedBackend([reply(summary="", relevant=[], target=2)])
     LLMObserver(backend, ledger, vision=True).describe(views(images=True), BALL)
     user = backend.requests[0].messages[1]
     assert [image.data for image in user.images()] == [PNG + b"front", JPEG + b"right"]
@@ -99,3 +99,35 @@ def test_economy_reuses_the_answer_when_only_the_heading_changed(scene: Scene,
     assert len(backend.requests) == (1 if schedule is Schedule.ECONOMY else 2)
     assert [r.status for r in ledger.records][-1] == (
         "cached" if schedule is Schedule.ECONOMY else "ok")
+
+
+UNGROUNDED = {
+    "a target that is not the sought landmark": (
+        reply(summary="", relevant=[], target=1), "[1] is a blue key, not the red ball"),
+    "no target while the sought landmark is detected": (
+        reply(summary="", relevant=[], target=-1), "[2] is a red ball, which fits"),
+    "a summary naming what was not detected": (
+        reply(summary="a sofa by a yellow box", relevant=[], target=2),
+        "'sofa', 'yellow', 'box', which no detection shows"),
+}
+
+
+@pytest.mark.parametrize("name", list(UNGROUNDED))
+def test_an_ungrounded_answer_is_rejected_and_reasked(ledger: CallLedger, name: str) -> None:
+    bad, why = UNGROUNDED[name]
+    backend = ScriptedBackend([bad, reply(summary="a red ball ahead", relevant=[], target=2)])
+    described = LLMObserver(backend, ledger).describe(views(), BALL)
+    assert described.target is not None and described.target.phrase() == "red ball"
+    first, second = ledger.records
+    assert (first.status, first.failure, second.status) == ("reask", "grounding", "ok")
+    assert why in (first.error or "")
+    assert ledger.totals().rejected == 1
+    assert why in backend.requests[1].messages[-1].text()  # the model is told why
+
+
+def test_a_model_that_stays_ungrounded_falls_back_to_the_rules(ledger: CallLedger) -> None:
+    backend = ScriptedBackend([reply(summary="", relevant=[0], target=0)] * 3)
+    described = LLMObserver(backend, ledger).describe(views(), BALL)
+    assert described == SemanticObserver().describe(views(), BALL)
+    usage = ledger.totals()
+    assert (usage.calls, usage.rejected, usage.fallbacks) == (3, 3, 1)

@@ -34,9 +34,13 @@ def test_the_models_plan_becomes_ordered_groups(ledger: CallLedger) -> None:
     assert [r.status for r in ledger.records] == ["ok"]
 
 
+def grounded_plan() -> str:
+    return reply(subtasks=[subtask("door", "grey"), subtask("ball", "red"),
+                           subtask("key", with_previous=True, definite=False)])
+
+
 def test_a_label_not_in_the_instruction_is_reasked(ledger: CallLedger) -> None:
-    backend = ScriptedBackend([reply(subtasks=[subtask("chair")]),
-                               reply(subtasks=[subtask("door", "grey")])])
+    backend = ScriptedBackend([reply(subtasks=[subtask("chair")]), grounded_plan()])
     plan = LLMPlanner(backend, ledger).decompose(INSTRUCTION, [])
     assert plan.subtasks[0].landmark.label == "door"
     assert [r.status for r in ledger.records] == ["reask", "ok"]
@@ -44,10 +48,9 @@ def test_a_label_not_in_the_instruction_is_reasked(ledger: CallLedger) -> None:
 
 
 def test_a_subtask_without_a_landmark_is_an_impossible_answer(ledger: CallLedger) -> None:
-    backend = ScriptedBackend([reply(subtasks=[subtask("object")]),
-                               reply(subtasks=[subtask("object", "red")])])
+    backend = ScriptedBackend([reply(subtasks=[subtask("object")]), grounded_plan()])
     plan = LLMPlanner(backend, ledger).decompose(INSTRUCTION, [])
-    assert plan.subtasks[0].landmark.phrase() == "red object"
+    assert plan.subtasks[0].landmark.phrase() == "grey door"
     assert "names no landmark" in ledger.records[0].error
     assert "names no landmark" in backend.requests[1].messages[-1].text()
 
@@ -59,7 +62,7 @@ def test_decomposition_falls_back_to_the_rules(ledger: CallLedger) -> None:
 
 
 def test_the_decomposition_prompt_shows_instruction_and_lessons(ledger: CallLedger) -> None:
-    backend = ScriptedBackend([reply(subtasks=[subtask("door", "grey")])])
+    backend = ScriptedBackend([grounded_plan()])
     lesson = Experience(id="e1", features="glare ahead", f_err="glare ahead",
                         a_err="MoveForward", cause="transparent obstacle: glass",
                         a_corr="route through another doorway")
@@ -68,6 +71,51 @@ def test_the_decomposition_prompt_shows_instruction_and_lessons(ledger: CallLedg
     assert system.role == "system" and "landmark-centred" in system.text()
     assert f"Instruction: {INSTRUCTION}" in user.text()
     assert "transparent obstacle: glass; instead of MoveForward: route through" in user.text()
+
+
+UNGROUNDED_PLANS = {
+    # the Gemma plan: a colour and a label that never occur together
+    "words from two clauses": ([subtask("door", "red")], "'red', 'door' never occur together"),
+    "a clause left out": ([subtask("door", "grey"), subtask("ball", "red")],
+                          "no subtask for the clause 'go to a key'"),
+    "a clause twice": ([subtask("door", "grey"), subtask("ball", "red"),
+                        subtask("ball", "red", with_previous=True), subtask("key")],
+                       "repeats the clause 'go to the red ball'"),
+}
+
+
+@pytest.mark.parametrize("name", list(UNGROUNDED_PLANS))
+def test_an_ungrounded_plan_is_rejected(ledger: CallLedger, name: str) -> None:
+    subtasks, why = UNGROUNDED_PLANS[name]
+    backend = ScriptedBackend([reply(subtasks=subtasks), grounded_plan()])
+    plan = LLMPlanner(backend, ledger).decompose(INSTRUCTION, [])
+    assert [s.landmark.phrase() for s in plan.subtasks] == ["grey door", "red ball", "key"]
+    assert [(r.status, r.failure) for r in ledger.records] == [("reask", "grounding"),
+                                                                ("ok", None)]
+    assert why in (ledger.records[0].error or "")
+    assert ledger.totals().rejected == 1
+
+
+def test_a_grounded_plan_that_differs_from_the_rule_parse_is_noted(ledger: CallLedger) -> None:
+    # "a key" read as definite and the two "and" clauses as strictly ordered: grounded
+    answer = reply(subtasks=[subtask("door"), subtask("ball", "red"), subtask("key")])
+    plan = LLMPlanner(ScriptedBackend([answer]), ledger).decompose(INSTRUCTION, [])
+    assert [s.group for s in plan.subtasks] == [0, 1, 2]
+    assert ledger.records[-1].status == "ok"
+    assert ledger.records[-1].note == ("differs from the rule parse: subtask 0: 'door', the "
+                                       "rules 'grey door'")
+
+
+def test_a_verifier_that_keeps_denying_what_the_rule_sees_is_guarded() -> None:
+    ledger = CallLedger()
+    backend = FunctionBackend(lambda request: reply(evidence="no", progress=0, done=False))
+    planner = LLMPlanner(backend, ledger, RuleBasedPlanner(evidence=1), patience=2)
+    verdicts = [planner.verify(BALL, scene(1.0), []) for _ in range(5)]
+    assert [v.done for v in verdicts] == [False, False, False, True, True]
+    assert "You have said 'not done' 2 times" in backend.requests[2].messages[-1].text()
+    assert len(backend.requests) == 3  # after the guard, the rule verifies alone
+    assert [r.status for r in ledger.records] == ["ok", "ok", "ok", "guarded", "cached"]
+    assert ledger.totals().guarded == 1
 
 
 # -- verification ------------------------------------------------------------------------------
@@ -96,7 +144,7 @@ def verify(answer: str | None, ball_x: float, schedule: str = "paper"
 
 @pytest.mark.parametrize(("model_done", "progress", "ball_x", "done", "expected"), [
     (True, 100, 1.0, True, 1.0),     # both agree
-    (True, 100, 3.0, False, 1 / 3),  # the model is early: the rule's progress stands
+    (True, 100, 3.0, False, 1 / 3),  # the model is early: ungrounded, the rule answers
     (False, 50, 1.0, False, 0.5),    # the model is not convinced: not done
 ])
 def test_done_needs_the_model_and_the_evidence_rule(model_done: bool, progress: int,
@@ -105,7 +153,8 @@ def test_done_needs_the_model_and_the_evidence_rule(model_done: bool, progress: 
     answer = reply(evidence="ball", progress=progress, done=model_done)
     verdict, _, _ = verify(answer, ball_x)
     assert verdict.done is done and verdict.progress == pytest.approx(expected)
-    assert verdict.evidence.startswith("ball (rule: ")
+    early = model_done and not done
+    assert verdict.evidence.startswith("red ball 2" if early else "ball (rule: ")
 
 
 def test_verification_falls_back_to_the_rule() -> None:
@@ -128,5 +177,5 @@ def test_the_verification_prompt_shows_the_cell_in_front_and_the_rule() -> None:
     text = backend.requests[0].messages[1].text()
     assert "s0: go to the red ball — target: red ball" in text
     assert "In the cell in front: red ball" in text
-    assert "Consistent-evidence rule: facing the red ball, adjacent" in text
+    assert "Consistent-evidence rule: done (facing the red ball, adjacent)" in text
     assert "last action: none yet" in text

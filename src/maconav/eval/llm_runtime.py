@@ -49,6 +49,7 @@ class LLMRuntime:
         install_llm_agents(
             master, self.backends, self.ledger, schedule=self.config.schedule,
             max_reasks=self.config.max_reasks, vision=self.config.vision,
+            guard_steps=self.config.guard_steps,
             decoding=Decoding(temperature=self.config.temperature,
                               max_tokens=self.config.max_tokens))
 
@@ -88,7 +89,8 @@ def llm_runtime(config: LLMConfig) -> LLMRuntime | None:
     if not roles:
         return None
     prices = PriceTable.load(config.prices) if config.prices is not None else None
-    ledger = CallLedger(prices=prices, spend_cap=config.spend_cap_usd)
+    ledger = CallLedger(prices=prices, spend_cap=config.spend_cap_usd,
+                        max_failures=config.max_failures, on_failure=config.on_failure)
     runtime = LLMRuntime(config=config, backends={}, ledger=ledger)
     api_key = config.api_key.get_secret_value() if config.api_key is not None else None
     shared: dict[tuple[str, str, str, float], LLMBackend] = {}

@@ -17,10 +17,11 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from maconav.llm.errors import BudgetExceededError
+from maconav.llm.errors import BudgetExceededError, ServerDownError
 from maconav.types import CallRecord, CallStatus, Usage
 
 __all__ = ["CallLedger", "CallRecord", "CallStatus", "ModelPrice", "PriceTable", "Usage"]
@@ -63,11 +64,32 @@ class PriceTable(BaseModel):
 class CallLedger:
     """The calls of one run; optionally priced and capped."""
 
-    def __init__(self, prices: PriceTable | None = None, spend_cap: float | None = None) -> None:
+    def __init__(self, prices: PriceTable | None = None, spend_cap: float | None = None,
+                 max_failures: int | None = None,
+                 on_failure: Literal["stop", "fallback"] = "stop") -> None:
         self.prices = prices or PriceTable()
         self.spend_cap = spend_cap
+        self.max_failures = max_failures
+        self.on_failure = on_failure
         self.records: list[CallRecord] = []
         self.step = 0
+        self._streaks: dict[str, int] = {}
+        #: role → why its server counts as down for the rest of the run
+        self.offline: dict[str, str] = {}
+
+    def server_answered(self, role: str) -> None:
+        """A reply came back (usable or not): the role's server is up."""
+        self._streaks[role] = 0
+
+    def server_failed(self, role: str, error: Exception) -> None:
+        """A call of ``role`` failed in transport, after its retries; the
+        ``max_failures``-th in a row raises or takes the role offline."""
+        streak = self._streaks[role] = self._streaks.get(role, 0) + 1
+        if self.max_failures is None or streak < self.max_failures:
+            return
+        if self.on_failure == "stop":
+            raise ServerDownError(role, streak, str(error)[:200])
+        self.offline.setdefault(role, f"the {role} server failed {streak} calls in a row")
 
     def check_budget(self) -> None:
         """Raise before a call if the cap is already spent."""
@@ -96,6 +118,9 @@ class CallLedger:
             total.reasks += r.status == "reask"
             total.fallbacks += r.status == "fallback"
             total.cached += r.status == "cached"
+            total.rejected += r.is_call and r.failure == "grounding"
+            total.guarded += r.status == "guarded"
+            total.offline += r.status == "fallback" and r.failure == "offline"
         return total
 
     def by_role(self) -> Mapping[str, Usage]:

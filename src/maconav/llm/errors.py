@@ -58,3 +58,28 @@ class BudgetExceededError(LLMError):
 
 class CassetteMissError(LLMError):
     """Replay mode found no recorded reply for a request."""
+
+
+class LLMRunError(LLMError):
+    """The run cannot go on with its models: it stops the whole run, not one episode.
+
+    Raised before the first episode when a configured server fails its check
+    (:class:`ServerCheckError`), and during a run when a role's server failed too many
+    times in a row (:class:`ServerDownError`). Its message is one line for the user.
+    """
+
+
+class ServerCheckError(LLMRunError):
+    """A configured server is unreachable, the URL is not one, the model is not served, or
+    the structured-output mode is not honoured."""
+
+
+class ServerDownError(LLMRunError):
+    """A role's server failed ``limit`` consecutive calls after their transport retries."""
+
+    def __init__(self, role: str, failures: int, last: str) -> None:
+        super().__init__(f"the {role} server failed {failures} calls in a row ({last}); "
+                         "stopping the run (--on-llm-failure fallback continues on the "
+                         "rule-based agents)")
+        self.role = role
+        self.failures = failures

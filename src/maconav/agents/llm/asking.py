@@ -41,6 +41,7 @@ from maconav.llm.accounting import CallLedger, CallRecord, CallStatus
 from maconav.llm.backend import LLMBackend
 from maconav.llm.errors import BudgetExceededError, ReplyError, TransportError, TruncatedReplyError
 from maconav.llm.types import ChatReply, ChatRequest, Decoding, LLMUsage, Message
+from maconav.types import CallFailure
 
 T = TypeVar("T", bound=BaseModel)
 #: An agent's check of a parsed answer: an error message when it is impossible, else None.
@@ -75,8 +76,14 @@ class Asker:
         self.decoding = decoding or Decoding()
 
     def ask(self, messages: Sequence[Message], output: type[T],
-            check: Check[T] | None = None) -> T | None:
-        """The first usable answer, or None (recorded as a fall-back) when there is none."""
+            check: Check[T] | None = None, ground: Check[T] | None = None) -> T | None:
+        """The first usable and grounded answer, or None (recorded as a fall-back) when
+        there is none. ``check`` rejects impossible answers, ``ground`` ungrounded ones."""
+        down = self.ledger.offline.get(self.role)
+        if down is not None:
+            self._fall_back(0, f"{down}; the rule-based agent answers for the rest of the "
+                               "run (--on-llm-failure fallback)", "offline")
+            return None
         conversation = list(messages)
         decoding = self.decoding
         attempt = 0
@@ -84,35 +91,44 @@ class Asker:
             attempt += 1
             started = time.perf_counter()
             reply: ChatReply | None = None
+            failure: CallFailure = "reply"
             try:
                 self.ledger.check_budget()
                 reply = self.backend.complete(ChatRequest(
                     messages=conversation, output=output, decoding=decoding, role=self.role))
             except BudgetExceededError as error:
-                self._fall_back(attempt - 1, error)
+                self._fall_back(attempt - 1, error, "budget")
                 return None
             except TransportError as error:
                 self._record(attempt, "error", started, error=error,
-                             transport_attempts=error.attempts)
-                self._fall_back(attempt, error)
+                             transport_attempts=error.attempts, failure="transport")
+                self._fall_back(attempt, error, "transport")
+                self.ledger.server_failed(self.role, error)
                 return None
             except ReplyError as error:
+                self.ledger.server_answered(self.role)
                 problem: str | Exception = error
                 said = error.text
                 unusable = error.usage
             else:
+                self.ledger.server_answered(self.role)
                 unusable = None
                 answer, problem = self._judge(reply, output, check)
+                if answer is not None and ground is not None:
+                    ungrounded = ground(answer)
+                    if ungrounded is not None:
+                        answer, problem, failure = None, ungrounded, "grounding"
                 if answer is not None:
                     self._record(attempt, "ok", started, reply=reply)
                     return answer
                 said = reply.text
             if attempt > self.max_reasks:
                 self._record(attempt, "error", started, error=problem, reply=reply,
-                             usage=unusable)
-                self._fall_back(attempt, problem)
+                             usage=unusable, failure=failure)
+                self._fall_back(attempt, problem, failure)
                 return None
-            self._record(attempt, "reask", started, error=problem, reply=reply, usage=unusable)
+            self._record(attempt, "reask", started, error=problem, reply=reply, usage=unusable,
+                         failure=failure)
             if said:
                 conversation.append(Message.assistant(said))
             conversation.append(Message.user(_reask_text(problem)))
@@ -124,6 +140,18 @@ class Asker:
         self.ledger.add(CallRecord(role=self.role, model=self.backend.model,
                                    step=self.ledger.step, attempt=0, status="cached"))
 
+    def guarded(self, why: str) -> None:
+        """Book a subtask the progress guard handed to the rule-based agent."""
+        self.ledger.add(CallRecord(role=self.role, model=self.backend.model,
+                                   step=self.ledger.step, attempt=0, status="guarded",
+                                   error=_describe(why)))
+
+    def annotate(self, note: str) -> None:
+        """Attach a note to the answer just accepted (its ``ok`` record)."""
+        records = self.ledger.records
+        if records and records[-1].role == self.role and records[-1].status == "ok":
+            records[-1] = records[-1].model_copy(update={"note": redact(note)})
+
     @staticmethod
     def _judge(reply: ChatReply, output: type[T],
                check: Check[T] | None) -> tuple[T | None, str]:
@@ -134,7 +162,8 @@ class Asker:
 
     def _record(self, attempt: int, status: CallStatus, started: float,
                 error: str | Exception | None = None, reply: ChatReply | None = None,
-                transport_attempts: int | None = None, usage: LLMUsage | None = None) -> None:
+                transport_attempts: int | None = None, usage: LLMUsage | None = None,
+                failure: CallFailure | None = None) -> None:
         latency = (reply.latency_s if reply else 0.0) or time.perf_counter() - started
         usage = reply.usage if reply is not None else usage or LLMUsage()
         self.ledger.add(CallRecord(
@@ -142,12 +171,13 @@ class Asker:
             step=self.ledger.step, attempt=attempt, status=status,
             prompt_tokens=usage.prompt_tokens, completion_tokens=usage.completion_tokens,
             latency_s=latency, error=_describe(error) if error is not None else None,
+            failure=failure if error is not None else None,
             transport_attempts=transport_attempts or (reply.attempts if reply else 1)))
 
-    def _fall_back(self, attempts: int, why: str | Exception) -> None:
+    def _fall_back(self, attempts: int, why: str | Exception, failure: CallFailure) -> None:
         self.ledger.add(CallRecord(role=self.role, model=self.backend.model,
                                    step=self.ledger.step, attempt=attempts, status="fallback",
-                                   error=_describe(why)))
+                                   error=_describe(why), failure=failure))
 
 
 def _describe(error: str | Exception) -> str:

@@ -11,6 +11,19 @@ is an invalid answer and is re-asked. The map executor then plans the first
 action towards the chosen vertex. Its own choice is always offered first, and
 choosing it returns its proposal unchanged.
 
+An answer must be grounded: when the subtask's target is on the map (a target stand is
+offered), a frontier does not bring the robot closer and is rejected; a reason that
+copies the prompt's example is rejected (re-asked, then the map executor answers). The
+offered vertices exclude the robot's own (a zero-cost move is Stop), so a choice always
+moves it.
+
+A progress guard watches where accepted choices lead. A step driven by the model's
+choice (not the map executor's own) that reaches no new vertex and brings no target
+stand closer is idle; after ``guard_steps`` idle steps on one subtask the model is
+asked again with that evidence (the vertices it went through), and after as many more
+the subtask is handed to the map executor (booked as ``guarded``), so a weak model
+costs a few steps, not the step budget.
+
 ``alternative`` (after a veto), ``choose``, ``note_risk`` and ``on_mismatch``
 are the map executor's.
 """
@@ -26,6 +39,7 @@ from pydantic import Field, create_model
 
 from maconav.agents.execution import MapExecutor
 from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.grounding import copy_problem
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
@@ -111,16 +125,74 @@ class _Commitment:
     targets: frozenset[int]
 
 
+class _Guard:
+    """Where the model's accepted choices lead, per subtask (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.visited: set[int] = set()
+        self.handed: set[int] = set()
+        self.driven = False  # was the last step the model's choice, not the map executor's?
+        self._subtask = -1
+        self._idle = 0
+        self._warned = False
+        self._best = math.inf
+        self._trail: list[int] = []
+
+    def observe(self, subtask: int, here: int, nearest: float, steps: int) -> str:
+        """Book the step that led here: "" (carry on), "warn" or "hand over"."""
+        if subtask != self._subtask:
+            self._subtask, self._idle, self._warned, self._best = subtask, 0, False, math.inf
+            self._trail = []
+        progress = here not in self.visited or nearest < self._best
+        self.visited.add(here)
+        self._best = min(self._best, nearest)
+        self._trail = [*self._trail, here][-steps:]
+        if progress or not self.driven:
+            self._idle = 0 if progress else self._idle
+            return ""
+        self._idle += 1
+        if self._idle < steps:
+            return ""
+        self._idle = 0
+        if self._warned:
+            return "hand over"
+        self._warned = True
+        return "warn"
+
+    def hand_over(self, subtask: int) -> None:
+        self.handed.add(subtask)
+
+    def evidence(self) -> str:
+        trail = " → ".join(f"v{v}" for v in self._trail)
+        return (f"{len(self._trail)} steps reached no new vertex and no closer target "
+                f"stand ({trail})")
+
+
+def _move_problem(answer: MoveAnswer, options: dict[int, Option],
+                  targets: frozenset[int]) -> str | None:
+    """A frontier while a target stand is offered makes no progress; a copied reason."""
+    option = options.get(answer.vertex)
+    if option is not None and option.kind == "frontier" and targets:
+        best = min(targets, key=lambda v: options[v].actions)
+        return (f"the target is on the map and v{best} is next to it "
+                f"({options[best].actions:.3g} actions); v{answer.vertex} is a frontier, "
+                "which does not bring the robot closer")
+    return copy_problem("executor", answer)
+
+
 class LLMExecutor:
     """Executor protocol over a model; ``fallback`` keeps the map and plans the paths."""
 
     def __init__(self, backend: LLMBackend, ledger: CallLedger,
                  fallback: MapExecutor | None = None, *, max_reasks: int = 2,
                  schedule: Schedule | str = Schedule.PAPER,
-                 decoding: Decoding | None = None) -> None:
+                 decoding: Decoding | None = None, guard_steps: int = 8) -> None:
+        if guard_steps < 1:
+            raise ValueError(f"guard_steps must be >= 1, got {guard_steps}")
         self.fallback = fallback or MapExecutor()
         self.schedule = Schedule(schedule)
         self.asker = Asker(backend, ledger, "executor", max_reasks, decoding)
+        self.guard_steps = guard_steps
         self._reset_state()
 
     @property
@@ -131,6 +203,7 @@ class LLMExecutor:
         self._alerts: dict[int, str] = {}
         self._seen = 0  # history entries already scanned for risk retrievals
         self._commitment: _Commitment | None = None
+        self._guard = _Guard()
 
     # -- delegated to the map executor --------------------------------------------------------
 
@@ -168,7 +241,19 @@ class LLMExecutor:
         options = routes.options()
         offered = self._offered(base, options)
         targets = frozenset(v for v, o in options.items() if o.kind == "target")
-        kept = self._commitment
+        guard = self._guard
+        here = self.map.vertex_at(description.pose.x, description.pose.y)
+        nearest = min((options[v].actions for v in targets), default=math.inf)
+        warning = guard.observe(subtask.index, here, nearest, self.guard_steps)
+        if subtask.index in guard.handed:
+            return base
+        if warning == "hand over":
+            guard.hand_over(subtask.index)
+            self._commitment = None
+            self.asker.guarded(f"s{subtask.index}: {guard.evidence()}; the map executor "
+                               "takes this subtask")
+            return base
+        kept = None if warning else self._commitment
         following = None
         if self.schedule is Schedule.ECONOMY and kept is not None and kept.vertex in offered \
                 and (kept.subtask, kept.targets) == (subtask.index, targets):
@@ -178,11 +263,18 @@ class LLMExecutor:
             # nothing to choose (the map executor looks again or gives up), one option
             # only, or economy while still on the way to the vertex the model chose
             self.asker.cached()
+            guard.driven = following is not None and following != base.target_vertex
             return self._go(base, routes, options, following, "")
-        answer = self.asker.ask(self.messages(subtask, description, history, base, options),
-                                move_answer_model(tuple(offered)))
+        messages = self.messages(subtask, description, history, base, options)
+        if warning:
+            messages.append(Message.user(
+                f"Your recent choices led nowhere: {guard.evidence()}. Choose a vertex that "
+                "reaches new ground or brings the robot closer to the target."))
+        answer = self.asker.ask(messages, move_answer_model(tuple(offered)),
+                                ground=lambda a: _move_problem(a, options, targets))
         self._commitment = None if answer is None else _Commitment(subtask.index,
                                                                     answer.vertex, targets)
+        guard.driven = answer is not None and answer.vertex != base.target_vertex
         if answer is None:
             return base
         return self._go(base, routes, options, answer.vertex, answer.reason)

@@ -4,7 +4,7 @@ Like a real model it reads only the request: the instruction and the numbered
 detections from the prompt, the offered vertex ids and incident numbers from the
 schema's enums. Behind the LLM agents it reproduces the rule-based trajectory
 (the map executor's own choice is always the first vertex offered; "done" is
-left to the evidence rule), so it measures what the LLM stack would call, and
+what the evidence rule says), so it measures what the LLM stack would call, and
 what it would send, without a model.
 
 >>> from maconav.llm.accounting import CallLedger
@@ -42,7 +42,9 @@ def mirror_answer(request: ChatRequest) -> BaseModel | str:
     if issubclass(output, PlanAnswer):
         return _plan(output, prompt)
     if issubclass(output, VerifyAnswer):
-        return output(evidence="as the evidence rule says", progress=100, done=True)
+        done = re.search(r"^Consistent-evidence rule: done\b", prompt, re.MULTILINE) is not None
+        return output(evidence="as the evidence rule says", progress=100 if done else 0,
+                      done=done)
     if issubclass(output, SceneAnswer):
         return _scene(output, prompt)
     if issubclass(output, MoveAnswer):

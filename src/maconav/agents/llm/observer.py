@@ -9,6 +9,11 @@ target, which others are relevant (salience), and the summary M_t. No landmark
 is dropped, because the map needs them all for later subtasks: salience orders
 them (target 1.0, relevant 0.9 down to 0.5, the rest 0.1).
 
+An answer must be grounded (:mod:`~maconav.agents.llm.grounding`): the target is a
+detection that fits the subtask's landmark (and -1 only when none does), the summary
+names no kind of thing or colour that was not detected and does not copy the prompt's
+example; otherwise the model is re-asked, then the rules answer.
+
 Detections are numbered in odometry-frame order and images ordered by absolute
 heading, so the prompt does not change when the robot only turns: the economy
 schedule then reuses the last answer.
@@ -23,6 +28,7 @@ from typing import Any
 from pydantic import Field, create_model
 
 from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.grounding import copy_problem, summary_problem, target_problem
 from maconav.agents.llm.prompts import bullets, landmark_text, load_prompt, point, subtask_text
 from maconav.agents.llm.schedule import Schedule, fingerprint
 from maconav.agents.llm.schemas import Answer, Short, one_of
@@ -81,7 +87,12 @@ class LLMObserver:
                 and self._last[0] == key:
             self.asker.cached()
             return self._apply(base, detections, self._last[1])
-        answer = self.asker.ask(messages, scene_answer_model(len(detections)))
+        def grounded(answer: SceneAnswer) -> str | None:
+            return (target_problem(answer.target, detections, subtask)
+                    or summary_problem(answer.summary, detections)
+                    or copy_problem("observer", answer))
+
+        answer = self.asker.ask(messages, scene_answer_model(len(detections)), ground=grounded)
         if answer is None:
             return base
         self._last = (key, answer)

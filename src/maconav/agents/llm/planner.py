@@ -4,12 +4,20 @@ Decomposition. The answer's words are enums made from the instruction itself
 (labels, colours and descriptive words must occur in it; locations only when it
 names them), and "may be done in any order with the previous subtask" is a
 boolean, so groups are well ordered by construction. A subtask that names no
-landmark (label "object" and no colour) is an impossible answer.
+landmark (label "object" and no colour) is an impossible answer. A plan must also be
+grounded in the instruction's clauses (:func:`~maconav.agents.llm.grounding.plan_problem`:
+each subtask's words from one clause, every clause covered, none twice); where an
+accepted plan differs from the rule parse is noted on its call record.
 
 Verification combines the model with the rule-based planner's consistent-evidence
 rule, which stays a guard against a model that calls a subtask done too early:
 
-- ``done`` = the model says done **and** the evidence rule says done;
+- ``done`` = the model says done **and** the evidence rule says done; a "done" the rule
+  cannot see is ungrounded (re-asked, then the rule answers);
+- a model that keeps saying "not done" while the rule sees the subtask done
+  (``patience`` verifications in a row) leads nowhere: it is asked once more with that
+  evidence, and if it still denies, the rule verifies that subtask alone (booked as
+  ``guarded``);
 - ``progress`` = 1 when done, else the smaller of the model's and the rule's;
 - on a fall-back, or when the economy schedule skips the call (the rule says not
   done, so no answer could complete the subtask), the rule's verdict is returned.
@@ -34,6 +42,7 @@ from typing import Any, Literal
 from pydantic import Field, create_model
 
 from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.grounding import copy_problem, plan_differences, plan_problem
 from maconav.agents.llm.prompts import (
     bullets,
     heading,
@@ -150,31 +159,63 @@ class LLMPlanner:
     def __init__(self, backend: LLMBackend, ledger: CallLedger,
                  fallback: RuleBasedPlanner | None = None, *, max_reasks: int = 2,
                  schedule: Schedule | str = Schedule.PAPER,
-                 decoding: Decoding | None = None) -> None:
+                 decoding: Decoding | None = None, patience: int = 2) -> None:
         self.fallback = fallback or RuleBasedPlanner()
         self.schedule = Schedule(schedule)
         self.asker = Asker(backend, ledger, "planner", max_reasks, decoding)
+        self.patience = patience
+        self._denied: tuple[int, int] = (-1, 0)  # (subtask, verifications denied in a row)
+        self._guarded: set[int] = set()
 
     def decompose(self, instruction: str, hints: Retrieved) -> Plan:
         lessons = [f"{e.cause}; instead of {e.a_err}: {e.a_corr}" for e, _ in hints]
         messages = load_prompt("planner_decompose").render(instruction=instruction,
                                                            hints=bullets(lessons))
         output = plan_answer_model(tuple(instruction_words(instruction)))
-        answer = self.asker.ask(messages, output, _names_no_landmark)
+        self._denied, self._guarded = (-1, 0), set()
+        answer = self.asker.ask(messages, output, _names_no_landmark,
+                                lambda a: plan_problem(instruction, to_plan(instruction, a)))
         if answer is None:
             return self.fallback.decompose(instruction, hints)
-        return to_plan(instruction, answer)
+        plan = to_plan(instruction, answer)
+        differences = plan_differences(instruction, plan)
+        if differences:
+            self.asker.annotate("differs from the rule parse: " + "; ".join(differences))
+        return plan
 
     def verify(self, subtask: Subtask, description: SceneDescription,
                history: Sequence[StepRecord]) -> Verification:
         guard = self.fallback.verify(subtask, description, history)
-        if self.schedule is Schedule.ECONOMY and not guard.done:
+        if subtask.index in self._guarded or (self.schedule is Schedule.ECONOMY
+                                              and not guard.done):
             self.asker.cached()
             return guard
-        answer = self.asker.ask(self.messages(subtask, description, history, guard),
-                                VerifyAnswer)
+        messages = self.messages(subtask, description, history, guard)
+        index, denied = self._denied
+        if guard.done and index == subtask.index and denied >= self.patience:
+            if denied > self.patience:  # told once with the evidence, and still denying
+                self._guarded.add(subtask.index)
+                self.asker.guarded(f"s{subtask.index}: the model denied {denied} times in a "
+                                   f"row what the evidence rule sees ({guard.evidence}); "
+                                   "the rule verifies this subtask")
+                return guard
+            messages.append(Message.user(
+                f"You have said 'not done' {denied} times in a row, while the evidence "
+                f"shows the subtask done: {guard.evidence}. Unless the scene contradicts "
+                "that, answer done."))
+
+        def grounded(answer: VerifyAnswer) -> str | None:
+            if answer.done and not guard.done:
+                return f"'done' needs evidence the robot can see, and it shows: {guard.evidence}"
+            return copy_problem("planner_verify", answer)
+
+        answer = self.asker.ask(messages, VerifyAnswer, ground=grounded)
         if answer is None:
             return guard
+        if guard.done and not answer.done:
+            self._denied = (subtask.index, denied + 1 if index == subtask.index else 1)
+        else:
+            self._denied = (-1, 0)
         done = answer.done and guard.done
         return Verification(progress=1.0 if done else min(answer.progress / 100, guard.progress),
                             done=done, evidence=f"{answer.evidence} (rule: {guard.evidence})")
@@ -193,7 +234,7 @@ class LLMPlanner:
             subtask=subtask_text(subtask), position=point(pose.x, pose.y),
             heading=heading(pose), last_action=last, scene=description.to_text(),
             front=_cell(description, fx, fy, step), matches=bullets(matches),
-            rule=guard.evidence)
+            rule=f"{'done' if guard.done else 'not done'} ({guard.evidence})")
 
 
 def _cell(description: SceneDescription, x: float, y: float, step: float) -> str:

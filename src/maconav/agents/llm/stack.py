@@ -66,10 +66,12 @@ def build_llm_agents(
     rule_based: Mapping[str, Any] | None = None,
     vision: bool = False,
     decoding: Decoding | None = None,
+    guard_steps: int = 8,
 ) -> Agents:
     """Planner, observer, executor and global reflector: LLM-driven for each role in
     ``backends``, rule-based otherwise. ``rule_based`` replaces default rule-based agents
-    (None switches a role off); ``vision`` sends the observer's model the camera images."""
+    (None switches a role off); ``vision`` sends the observer's model the camera images;
+    ``guard_steps`` idle steps call the executor's progress guard."""
     unknown = sorted(set(backends) - set(LLM_ROLES))
     if unknown:
         raise ValueError(f"no LLM agent for {', '.join(unknown)}; LLM roles are "
@@ -80,7 +82,8 @@ def build_llm_agents(
     make: dict[str, Callable[[LLMBackend, Any], Any]] = {
         "planner": lambda b, f: LLMPlanner(b, ledger, f, **scheduled),
         "observer": lambda b, f: LLMObserver(b, ledger, f, vision=vision, **scheduled),
-        "executor": lambda b, f: LLMExecutor(b, ledger, f, **scheduled),
+        "executor": lambda b, f: LLMExecutor(b, ledger, f, guard_steps=guard_steps,
+                                             **scheduled),
         "global_reflector": lambda b, f: LLMGlobalReflector(b, ledger, f, **asking),
     }
     for role, backend in backends.items():
