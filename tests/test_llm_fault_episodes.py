@@ -117,7 +117,10 @@ def test_every_reply_unusable_falls_back_each_call_and_completes(
         result, calls = run_against(server, max_reasks=1)
     decisions = [c for c in calls if c.status in ("ok", "fallback")]
     assert decisions and all(c.status == "fallback" for c in decisions)
-    assert result.llm["executor"].reasks == len(decisions)  # one re-ask each, then give up
+    asked = [c for c in decisions if c.failure != "benched"]
+    assert result.llm["executor"].reasks == len(asked)  # one re-ask each, then give up
+    # after 4 unusable answers in a row the executor is benched for 16 asks (guarded)
+    assert result.llm["executor"].guarded == len(asked) // 4 > 0
     assert result.actions == rule_based.actions
 
 

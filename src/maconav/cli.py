@@ -16,9 +16,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import shlex
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, get_args
 
@@ -100,6 +103,9 @@ def _parser() -> argparse.ArgumentParser:
     llm.add_argument("--cassette-mode", choices=("record", "replay", "auto"))
     llm.add_argument("--spend-cap", type=_positive, metavar="USD",
                      help="stop calling models once this much is spent (needs a price table)")
+    llm.add_argument("--on-llm-failure", choices=("stop", "fallback"),
+                     help="when a role's server fails 3 calls in a row: stop the run "
+                          "(default, non-zero exit) or continue on the rule-based agents")
 
     run = sub.add_parser("run", parents=[common], help="run one episode and print its trace")
     run.add_argument("--suite", help="suite name (default chain-3)")
@@ -184,6 +190,7 @@ def _config(args: argparse.Namespace, **flags: Any) -> RunConfig:
         ("structured_mode", args.structured_mode), ("timeout", args.llm_timeout),
         ("schedule", args.llm_schedule), ("cassette", args.cassette),
         ("cassette_mode", args.cassette_mode), ("spend_cap_usd", args.spend_cap),
+        ("on_failure", args.on_llm_failure),
     ) if value is not None}
     if llm:
         overrides["llm"] = llm
@@ -205,7 +212,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _run_real(args)
     config = _config(args, suite=args.suite, seed_offset=args.seed, episodes=1)
     out = args.out or default_run_dir(config)
-    metrics, results = run_suite(config, out, on_event=_print_event)
+    with _resumable(out):
+        metrics, results = run_suite(config, out, on_event=_print_event)
     result = results[0]
     m = result.metrics
     print(f"\ninstruction: {result.instruction}")
@@ -277,7 +285,11 @@ def _print_usage(calls: int, steps: int, usages: Sequence[Usage]) -> None:
     total = sum(usages, Usage())
     print(f"LLM: {calls} calls ({calls / max(steps, 1):.2f}/step), {total.prompt_tokens} "
           f"prompt + {total.completion_tokens} completion tokens, {total.reasks} re-asks, "
-          f"{total.fallbacks} fall-backs, {total.cached} skipped, ${total.cost_usd:.4f}")
+          f"{total.rejected} ungrounded, {total.fallbacks} fall-backs, {total.guarded} "
+          f"guarded, {total.cached} skipped, ${total.cost_usd:.4f}")
+    if total.offline:
+        print(f"LLM: a server was down; the rule-based agents answered {total.offline} calls "
+              "in its place (--on-llm-failure fallback)")
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -297,9 +309,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     failures: list[Any] = []
     try:
-        metrics, results = run_suite(config, out, progress=progress, workers=args.workers,
-                                     backend=args.backend, address=args.ray_address,
-                                     on_failure=failures.append)
+        with _resumable(out):
+            metrics, results = run_suite(config, out, progress=progress, workers=args.workers,
+                                         backend=args.backend, address=args.ray_address,
+                                         on_failure=failures.append)
     finally:
         for bar in bars:
             bar.close()
@@ -312,6 +325,26 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if args.json:
         print(metrics_json(config, metrics))
     return 0
+
+
+@contextlib.contextmanager
+def _resumable(out: Path) -> Iterator[None]:
+    """On Ctrl-C: the run directory and the command that resumes the run into it."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        argv = sys.argv[1:]
+        if "--out" in argv:
+            argv[argv.index("--out") + 1] = str(out)
+        else:
+            argv += ["--out", str(out)]
+        print(f"maconav: interrupted; finished episodes are in {out}\nresume with: maconav "
+              f"{shlex.join(argv)}", file=sys.stderr)
+        raise _Reported from None
+
+
+class _Reported(KeyboardInterrupt):
+    """An interruption already explained to the user."""
 
 
 def _print_failures(failures: Sequence[Any], errors: Path) -> None:
@@ -431,12 +464,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return server_main(argv[1:])
     args = _parser().parse_args(argv)
+    # Ctrl-C interrupts even a model call in flight, also where the shell started us
+    # with SIGINT ignored (a background job)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,
             RunError, BankError, LLMError, RobotError, AblationNotApplicable) as exc:
         print(f"maconav: error: {exc}", file=sys.stderr)
         return 2
+    except _Reported:
+        return 130
     except KeyboardInterrupt:
         print("maconav: interrupted; finished episodes are kept in the run directory",
               file=sys.stderr)

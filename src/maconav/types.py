@@ -403,8 +403,9 @@ class Experience(Model):
 CallStatus = Literal["ok", "reask", "fallback", "error", "cached", "guarded"]
 #: Why a record did not end in an accepted answer: the transport gave up, the reply was
 #: unusable (invalid, refused, cut off, impossible), the answer was not grounded in what
-#: the agent can see, the budget was spent, or the role's server is down for the run.
-CallFailure = Literal["transport", "reply", "grounding", "budget", "offline"]
+#: the agent can see, the budget was spent, the role's server is down for the run, or
+#: the role is benched after too many unusable answers in a row (the progress guard).
+CallFailure = Literal["transport", "reply", "grounding", "budget", "offline", "benched"]
 
 
 class CallRecord(Model):

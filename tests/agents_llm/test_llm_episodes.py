@@ -51,8 +51,12 @@ def test_a_failing_model_still_completes_the_episode_on_fallbacks(
     assert record.final_phase == "DONE" and report.actions == rule_based_actions
     totals = ledger.totals()
     attempts = 1 if failure == "transport" else 3  # a transport error is not re-asked
-    assert totals.fallbacks > len(record.steps) and totals.calls == attempts * totals.fallbacks
-    assert totals.reasks == (attempts - 1) * totals.fallbacks
+    benched = sum(r.failure == "benched" for r in ledger.records)
+    asked = totals.fallbacks - benched
+    assert totals.fallbacks > len(record.steps) and totals.calls == attempts * asked
+    assert totals.reasks == (attempts - 1) * asked
+    # unusable answers in a row bench the role (guarded); a transport failure does not
+    assert (benched > 0 and totals.guarded > 0) is (failure != "transport")
 
 
 def test_no_budget_means_no_calls_and_the_rule_based_episode(

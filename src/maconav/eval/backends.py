@@ -27,6 +27,7 @@ from maconav.eval import runner
 from maconav.eval.ablations import get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.runner import EpisodeFailure, EpisodeOutput, RunError, episode_output
+from maconav.llm.errors import LLMRunError
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
@@ -62,6 +63,8 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
             runtime = _worker_runtime(config)
         result = runner.run_episode(config, index, on_event=trace.append, runtime=runtime,
                                     on_calls=calls.extend, on_record=records.append)
+    except LLMRunError:  # the run cannot go on with its models: stop it
+        raise
     except Exception as exc:  # an episode's failure is data; the run goes on
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         return EpisodeOutput(index, None, EpisodeFailure(

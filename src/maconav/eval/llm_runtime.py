@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, get_args
-from urllib.parse import urlsplit, urlunsplit
 
 from maconav.agents.llm.mirror import MirrorBackend
 from maconav.agents.llm.stack import install_llm_agents
@@ -25,7 +24,10 @@ from maconav.config import LLMConfig, LLMRole, StructuredMode
 from maconav.llm.accounting import CallLedger, PriceTable
 from maconav.llm.backend import LLMBackend
 from maconav.llm.cassette import CassetteBackend
+from maconav.llm.errors import ServerCheckError
 from maconav.llm.openai import OpenAICompatibleClient, RetryPolicy
+from maconav.llm.preflight import check_server
+from maconav.llm.preflight import public_url as _public_url
 from maconav.llm.types import Decoding
 
 if TYPE_CHECKING:
@@ -63,6 +65,30 @@ class LLMRuntime:
             out[name] = f"llm {self.backends[role].model} ({public_url(settings.base_url)})"
         return out
 
+    def check(self) -> None:
+        """Check every server the run will call (see :mod:`maconav.llm.preflight`), once
+        per server, model and mode; a replayed cassette or the mirror needs none.
+        Raises :class:`~maconav.llm.errors.ServerCheckError` naming the roles."""
+        config = self.config
+        if config.cassette is not None and config.cassette_mode == "replay":
+            return
+        api_key = config.api_key.get_secret_value() if config.api_key is not None else None
+        roles: dict[tuple[str, str, str, float], list[str]] = {}
+        for role in self.backends:
+            settings = config.role(role)  # type: ignore[arg-type]
+            assert settings is not None and settings.base_url is not None
+            if settings.base_url == MIRROR:
+                continue
+            assert settings.model and settings.structured_mode and settings.timeout
+            key = (settings.base_url, settings.model, settings.structured_mode,
+                   settings.timeout)
+            roles.setdefault(key, []).append(role)
+        for (url, model, mode, timeout), names in roles.items():
+            try:
+                check_server(url, model, mode, api_key, timeout)  # type: ignore[arg-type]
+            except ServerCheckError as error:
+                raise ServerCheckError(f"{', '.join(names)}: {error}") from None
+
     def close(self) -> None:
         for client in self._clients:
             client.close()
@@ -74,13 +100,7 @@ def public_url(url: str) -> str:
     >>> public_url("https://user:sk-1@api.example.com/v1?key=sk-2")
     'https://api.example.com/v1'
     """
-    if url == MIRROR:
-        return url
-    parts = urlsplit(url)
-    host = parts.hostname or ""
-    if parts.port is not None:
-        host += f":{parts.port}"
-    return urlunsplit((parts.scheme, host, parts.path, "", ""))
+    return url if url == MIRROR else _public_url(url)
 
 
 def llm_runtime(config: LLMConfig) -> LLMRuntime | None:

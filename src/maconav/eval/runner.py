@@ -192,6 +192,8 @@ def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
     runtime = llm_runtime(config.llm)
     try:
         if runtime is not None:
+            if config.llm.check_servers:
+                runtime.check()
             runtime.install(master)
         robot.reset()
         return master.run_episode(robot, instruction, on_event=on_event)
@@ -350,6 +352,8 @@ def run_suite(
         raise RunError("live trace events need --workers 1 and the local backend")
     runner = None
     try:
+        if runtime is not None and runtime.config.check_servers:
+            runtime.check()  # fail fast: before the first episode and any file
         writer = RunWriter(out, config, runtime.describe() if runtime else None) \
             if out is not None else None
         done = writer.finished() if writer else {}

@@ -139,6 +139,28 @@ class OpenAICompatibleClient:
     def url(self) -> str:
         return f"{self._base_url}/chat/completions"
 
+    @property
+    def base_url(self) -> str:
+        return self._base_url
+
+    def list_models(self) -> list[str]:
+        """The model ids ``GET {base_url}/models`` lists (one attempt, no retries)."""
+        url = f"{self._base_url}/models"
+        if self._guarded:
+            check_network(url)
+        try:
+            response = self._http.get(url)
+        except httpx.HTTPError as error:
+            raise TransportError(f"{type(error).__name__} from {url}: {error}") from error
+        if not response.is_success:
+            raise TransportError(f"HTTP {response.status_code} from {url}: "
+                                 f"{self._server_message(response)}", status=response.status_code)
+        try:
+            data = response.json().get("data") or []
+            return [str(m["id"]) for m in data if isinstance(m, dict) and "id" in m]
+        except (ValueError, AttributeError) as error:
+            raise TransportError(f"{url} did not answer a model list") from error
+
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(base_url={self._base_url!r}, model={self._model!r}, "
                 f"structured_mode={self.structured_mode!r})")

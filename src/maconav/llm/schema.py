@@ -190,3 +190,20 @@ def _alternatives(schema: dict[str, Any], root: dict[str, Any]) -> list[dict[str
 
 __all__ = ["resolve_ref", "restore_defaults", "schema_instructions", "schema_name",
            "strict_schema"]
+
+
+_EXAMPLE_MARKERS = ("for example:", "of this form")
+_STRING_FIELD = re.compile(r'"(\w+)":\s*"([^"]*)"')
+
+
+def example_strings(prompt: str) -> dict[str, str]:
+    """The free-text fields of the example reply a prompt shows (after "for example:" or
+    "of this form"), by field name: what a model that copies instead of answering writes.
+
+    >>> example_strings('Reply like this, for example:\\n{"reason": "<why>", "vertex": 12}')
+    {'reason': '<why>'}
+    """
+    at = max(prompt.find(marker) for marker in _EXAMPLE_MARKERS)
+    if at < 0:
+        return {}
+    return dict(_STRING_FIELD.findall(prompt[at:]))

@@ -7,7 +7,8 @@
 * :func:`network_allowed` / :func:`allow_network` — real HTTP is refused under pytest
   unless a test asks for it (or ``MACONAV_ALLOW_NETWORK=1``).
 * :class:`FaultServer` — an OpenAI-compatible HTTP server on 127.0.0.1 that answers
-  from a script of :class:`ServerReply`\\ s: errors, delays, broken bodies.
+  from a script of :class:`ServerReply`\\ s: errors, delays, broken bodies; with
+  ``default=ungrounded_completion``, schema-valid answers that ignore the situation.
 
 >>> from pydantic import BaseModel
 >>> from maconav.llm.types import ChatRequest, Message
@@ -39,7 +40,7 @@ from pydantic import BaseModel, ValidationError
 
 from maconav.llm.backend import LLMBackend
 from maconav.llm.errors import InvalidReplyError
-from maconav.llm.schema import resolve_ref, restore_defaults, strict_schema
+from maconav.llm.schema import example_strings, resolve_ref, restore_defaults, strict_schema
 from maconav.llm.types import ChatReply, ChatRequest, LLMUsage
 
 Script = str | BaseModel | Exception
@@ -337,13 +338,68 @@ def minimal_completion(request: ReceivedRequest) -> ServerReply:
     return ServerReply(chat_completion(json.dumps(minimal_value(schema)) if schema else "ok"))
 
 
+def ungrounded_value(schema: Mapping[str, Any], example: Mapping[str, str] | None = None,
+                     root: Mapping[str, Any] | None = None, name: str = "") -> Any:
+    """A valid value that ignores the situation: the first enum member, False, the lower
+    bound, one item in every list that may hold one, every nullable field filled in, and
+    each free string copied from ``example`` (the prompt's example reply, field by field,
+    see :func:`~maconav.llm.schema.example_strings`), else "ok".
+
+    >>> ungrounded_value({"type": "object", "properties": {
+    ...     "reason": {"type": "string"}, "vertex": {"enum": [4, 9]},
+    ...     "ids": {"type": "array", "items": {"enum": [3, 1]}, "maxItems": 2}}},
+    ...     {"reason": "v12 is close"})
+    {'reason': 'v12 is close', 'vertex': 4, 'ids': [3]}
+    """
+    root = schema if root is None else root
+    example = example or {}
+    if "$ref" in schema:
+        return ungrounded_value(resolve_ref(root, schema["$ref"]), example, root, name)
+    branches = schema.get("anyOf", schema.get("oneOf"))
+    if branches:
+        filled = [b for b in branches if b.get("type") != "null"] or branches
+        return ungrounded_value(filled[0], example, root, name)
+    kind = schema.get("type")
+    if isinstance(kind, list):
+        kind = next((k for k in kind if k != "null"), "null")
+    if kind == "string" and "enum" not in schema and "const" not in schema:
+        text = example.get(name, "ok")
+        return text[:schema.get("maxLength", len(text))]
+    if kind == "array":
+        count = max(min(1, schema.get("maxItems", 1)), schema.get("minItems", 0))
+        return [ungrounded_value(schema.get("items", {}), example, root, name)
+                for _ in range(count)]
+    if kind == "object":
+        return {key: ungrounded_value(sub, example, root, key)
+                for key, sub in schema.get("properties", {}).items()}
+    return minimal_value(schema, root)
+
+
+def ungrounded_completion(request: ReceivedRequest) -> ServerReply:
+    """A :class:`FaultServer` ``default``: schema-valid but ungrounded replies
+    (:func:`ungrounded_value`, with the example reply of the request's system prompt),
+    the answers of a model that reads the schema and the example but not the situation."""
+    body = request.json()
+    system = next((m.get("content") for m in body.get("messages", [])
+                   if m.get("role") == "system"), "")
+    example = example_strings(system if isinstance(system, str) else "")
+    if body.get("tools"):
+        arguments = ungrounded_value(body["tools"][0]["function"]["parameters"], example)
+        return ServerReply(chat_completion(None, tool_arguments=json.dumps(arguments)))
+    response_format = body.get("response_format") or {}
+    schema = response_format.get("json_schema", {}).get("schema") or response_format.get("schema")
+    return ServerReply(chat_completion(json.dumps(ungrounded_value(schema, example))
+                                       if schema else "ok"))
+
+
 class FaultServer:
     """An OpenAI-compatible server on 127.0.0.1 (a free port) that answers from a script.
 
     Each request takes the next :class:`ServerReply` pushed (in arrival order); when
     the script is empty it asks ``default`` (e.g. :func:`minimal_completion`, to run
     whole episodes with a few faults pushed first), else answers 410 with an error
-    naming the empty script. Every request is kept in ``requests``. Clients without
+    naming the empty script. Every request is kept in ``requests``, except ``GET
+    /v1/models``, which lists ``models`` (none by default: a server that does not say). Clients without
     an injected transport need the network guard lifted (:func:`allow_network`).
 
     >>> import httpx
@@ -354,9 +410,11 @@ class FaultServer:
     """
 
     def __init__(self, replies: Iterable[ServerReply] = (), *,
-                 default: Callable[[ReceivedRequest], ServerReply] | None = None) -> None:
+                 default: Callable[[ReceivedRequest], ServerReply] | None = None,
+                 models: Iterable[str] = ()) -> None:
         self._script: deque[ServerReply] = deque(replies)
         self._default = default
+        self.models = list(models)
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._httpd: _HTTPServer | None = None
@@ -448,7 +506,17 @@ class _Handler(BaseHTTPRequestHandler):
         except (BrokenPipeError, ConnectionResetError):
             pass  # the client stopped waiting (a read timeout): nothing to answer
 
-    do_GET = do_POST
+    def do_GET(self) -> None:
+        if self.path.rstrip("/").endswith("/models"):
+            body = json.dumps({"object": "list", "data": [
+                {"id": m, "object": "model"} for m in self.server.fault.models]}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+            return
+        self.do_POST()
 
     def log_message(self, format: str, *args: Any) -> None:
         """Silent: the test output should show the test, not an access log."""
@@ -457,4 +525,5 @@ class _Handler(BaseHTTPRequestHandler):
 __all__ = ["ALLOW_NETWORK_ENV", "CountingBackend", "FakeClock", "FaultServer", "FunctionBackend",
            "MinimalBackend", "NetworkDisabledError", "ReceivedRequest", "ScriptedBackend",
            "ServerReply", "allow_network", "chat_completion", "check_network", "error_body",
-           "minimal_completion", "minimal_value", "network_allowed", "parse_reply"]
+           "minimal_completion", "minimal_value", "network_allowed",
+           "parse_reply", "ungrounded_completion", "ungrounded_value"]

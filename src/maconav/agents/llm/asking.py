@@ -10,6 +10,11 @@ then :meth:`Asker.ask` returns None and the agent answers with its rule-based
 fallback. A transport failure or an exhausted budget falls back at once: an
 episode completes whatever the server does.
 
+A model whose answers keep failing costs calls for nothing: after ``bench_after``
+fall-backs in a row (unusable or ungrounded answers) the role is benched, booked as
+``guarded``: its next ``bench_for`` asks are answered by the rules without a call
+(``fallback`` records with ``failure="benched"``), then the model is tried again.
+
 Every attempt is a :class:`~maconav.llm.accounting.CallRecord`: ``reask``
 (rejected, asked again), ``ok`` (accepted) or ``error`` (rejected, nothing
 left to try), and a fall-back adds one ``fallback`` record saying why.
@@ -66,7 +71,8 @@ class Asker:
     """Asks one backend on behalf of one role, and books every attempt in the ledger."""
 
     def __init__(self, backend: LLMBackend, ledger: CallLedger, role: str, max_reasks: int = 2,
-                 decoding: Decoding | None = None) -> None:
+                 decoding: Decoding | None = None, bench_after: int = 4,
+                 bench_for: int = 16) -> None:
         if max_reasks < 0:
             raise ValueError(f"max_reasks must be >= 0, got {max_reasks}")
         self.backend = backend
@@ -74,6 +80,10 @@ class Asker:
         self.role = role
         self.max_reasks = max_reasks
         self.decoding = decoding or Decoding()
+        self.bench_after = bench_after
+        self.bench_for = bench_for
+        self._failed = 0  # fall-backs on unusable answers in a row
+        self._benched = 0  # asks still to answer without a call
 
     def ask(self, messages: Sequence[Message], output: type[T],
             check: Check[T] | None = None, ground: Check[T] | None = None) -> T | None:
@@ -84,6 +94,23 @@ class Asker:
             self._fall_back(0, f"{down}; the rule-based agent answers for the rest of the "
                                "run (--on-llm-failure fallback)", "offline")
             return None
+        if self._benched:
+            self._benched -= 1
+            self._fall_back(0, "benched after unusable answers in a row", "benched")
+            return None
+        answer = self._ask(messages, output, check, ground)
+        if answer is not None:
+            self._failed = 0
+        elif self.ledger.records and self.ledger.records[-1].failure in ("reply", "grounding"):
+            self._failed += 1
+            if self._failed >= self.bench_after:
+                self._failed, self._benched = 0, self.bench_for
+                self.guarded(f"{self.bench_after} answers in a row were unusable or "
+                             f"ungrounded; the rules answer the next {self.bench_for} asks")
+        return answer
+
+    def _ask(self, messages: Sequence[Message], output: type[T], check: Check[T] | None,
+             ground: Check[T] | None) -> T | None:
         conversation = list(messages)
         decoding = self.decoding
         attempt = 0

@@ -12,9 +12,8 @@ action towards the chosen vertex. Its own choice is always offered first, and
 choosing it returns its proposal unchanged.
 
 An answer must be grounded: when the subtask's target is on the map (a target stand is
-offered), a frontier does not bring the robot closer and is rejected; a reason that
-copies the prompt's example is rejected (re-asked, then the map executor answers). The
-offered vertices exclude the robot's own (a zero-cost move is Stop), so a choice always
+offered), a frontier does not bring the robot closer and is rejected (re-asked, then
+the map executor answers). The offered vertices exclude the robot's own (a zero-cost move is Stop), so a choice always
 moves it.
 
 A progress guard watches where accepted choices lead. A step driven by the model's
@@ -39,7 +38,6 @@ from pydantic import Field, create_model
 
 from maconav.agents.execution import MapExecutor
 from maconav.agents.llm.asking import Asker
-from maconav.agents.llm.grounding import copy_problem
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
@@ -170,14 +168,14 @@ class _Guard:
 
 def _move_problem(answer: MoveAnswer, options: dict[int, Option],
                   targets: frozenset[int]) -> str | None:
-    """A frontier while a target stand is offered makes no progress; a copied reason."""
+    """A frontier while a target stand is offered makes no progress."""
     option = options.get(answer.vertex)
     if option is not None and option.kind == "frontier" and targets:
         best = min(targets, key=lambda v: options[v].actions)
         return (f"the target is on the map and v{best} is next to it "
                 f"({options[best].actions:.3g} actions); v{answer.vertex} is a frontier, "
                 "which does not bring the robot closer")
-    return copy_problem("executor", answer)
+    return None
 
 
 class LLMExecutor:

@@ -23,7 +23,6 @@ True
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -33,6 +32,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from maconav.agents.llm.prompts import load_prompt
+from maconav.llm.schema import example_strings
 from maconav.agents.planning import split_instruction
 from maconav.types import Landmark, LandmarkSpec, Plan, Subtask
 from maconav.vocabulary import COLOUR_SYNONYMS, COLOURS, NOUNS
@@ -182,30 +182,39 @@ def summary_problem(summary: str, detections: Iterable[Landmark]) -> str | None:
 
 
 @cache
-def example_answer(prompt: str) -> dict[str, Any]:
-    """The example reply in prompt ``prompt``'s system part (the JSON line after
-    "for example:"), or {} when it has none."""
-    system = load_prompt(prompt).system
-    match = re.search(r"for example:\s*\n(\{.*\})", system)
-    if match is None:
-        return {}
-    try:
-        data = json.loads(match.group(1))
-    except ValueError:
-        return {}
-    return data if isinstance(data, dict) else {}
+def example_answer(prompt: str) -> dict[str, str]:
+    """The free-text fields of the example reply in prompt ``prompt``'s system part."""
+    return example_strings(load_prompt(prompt).system)
+
+
+def copied(value: str, example: str) -> bool:
+    """Does ``value`` repeat ``example`` (word for word, or its placeholder text)?
+
+    >>> copied("<why this vertex>", "<why this vertex, in a few words>")
+    True
+    """
+    said = " ".join(words_of(value))
+    return bool(said) and (said == " ".join(words_of(example))
+                           or ("<" in value and said in " ".join(words_of(example))))
 
 
 def copied_fields(prompt: str, answer: BaseModel) -> list[str]:
-    """The free-text fields of ``answer`` that repeat the prompt's example verbatim."""
+    """The free-text fields of ``answer`` (nested ones too) that copy the prompt's example."""
     example = example_answer(prompt)
-    out = []
-    for name, value in answer.model_dump().items():
-        given = example.get(name)
-        if isinstance(value, str) and isinstance(given, str) and value.strip() \
-                and " ".join(words_of(value)) == " ".join(words_of(given)):
+    out: list[str] = []
+
+    def visit(name: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for key, item in value.items():
+                visit(key, item)
+        elif isinstance(value, list):
+            for item in value:
+                visit(name, item)
+        elif isinstance(value, str) and name in example and copied(value, example[name]):
             out.append(name)
-    return out
+
+    visit("", answer.model_dump())
+    return list(dict.fromkeys(out))
 
 
 def copy_problem(prompt: str, answer: BaseModel) -> str | None:

@@ -3,11 +3,12 @@
 Decomposition. The answer's words are enums made from the instruction itself
 (labels, colours and descriptive words must occur in it; locations only when it
 names them), and "may be done in any order with the previous subtask" is a
-boolean, so groups are well ordered by construction. A subtask that names no
-landmark (label "object" and no colour) is an impossible answer. A plan must also be
-grounded in the instruction's clauses (:func:`~maconav.agents.llm.grounding.plan_problem`:
-each subtask's words from one clause, every clause covered, none twice); where an
-accepted plan differs from the rule parse is noted on its call record.
+boolean, so groups are well ordered by construction. A plan must be grounded: a
+subtask that names no landmark (label "object" and no colour) is invented, and the
+plan must follow the instruction's clauses
+(:func:`~maconav.agents.llm.grounding.plan_problem`: each subtask's words from one
+clause, every clause covered, none twice); where an accepted plan differs from the
+rule parse is noted on its call record.
 
 Verification combines the model with the rule-based planner's consistent-evidence
 rule, which stays a guard against a model that calls a subtask done too early:
@@ -42,7 +43,7 @@ from typing import Any, Literal
 from pydantic import Field, create_model
 
 from maconav.agents.llm.asking import Asker
-from maconav.agents.llm.grounding import copy_problem, plan_differences, plan_problem
+from maconav.agents.llm.grounding import plan_differences, plan_problem
 from maconav.agents.llm.prompts import (
     bullets,
     heading,
@@ -173,8 +174,8 @@ class LLMPlanner:
                                                            hints=bullets(lessons))
         output = plan_answer_model(tuple(instruction_words(instruction)))
         self._denied, self._guarded = (-1, 0), set()
-        answer = self.asker.ask(messages, output, _names_no_landmark,
-                                lambda a: plan_problem(instruction, to_plan(instruction, a)))
+        answer = self.asker.ask(messages, output, ground=lambda a: _names_no_landmark(a) or (
+            plan_problem(instruction, to_plan(instruction, a))))
         if answer is None:
             return self.fallback.decompose(instruction, hints)
         plan = to_plan(instruction, answer)
@@ -207,7 +208,7 @@ class LLMPlanner:
         def grounded(answer: VerifyAnswer) -> str | None:
             if answer.done and not guard.done:
                 return f"'done' needs evidence the robot can see, and it shows: {guard.evidence}"
-            return copy_problem("planner_verify", answer)
+            return None
 
         answer = self.asker.ask(messages, VerifyAnswer, ground=grounded)
         if answer is None:
