@@ -33,6 +33,7 @@ from maconav.eval.runner import (
     RunError,
     compare_runs,
     default_run_dir,
+    llm_by_role,
     metrics_json,
     metrics_record,
     run_suite,
@@ -323,7 +324,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                  [usage for r in results for usage in r.llm.values()])
     print(f"run directory: {out}")
     if args.json:
-        print(metrics_json(config, metrics))
+        print(metrics_json(config, metrics, llm_by_role(results)))
     return 0
 
 

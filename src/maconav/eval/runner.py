@@ -18,7 +18,7 @@ import platform
 import re
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import closing
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -412,8 +412,20 @@ def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
     return result
 
 
-def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object]:
-    """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
+def llm_by_role(results: Sequence[EpisodeResult]) -> dict[str, Usage]:
+    """The run's LLM use per role, summed over its episodes."""
+    out: dict[str, Usage] = {}
+    for result in results:
+        for role, usage in result.llm.items():
+            out[role] = out.get(role, Usage()) + usage
+    return out
+
+
+def metrics_record(config: RunConfig, metrics: SuiteMetrics,
+                   llm: Mapping[str, Usage] | None = None) -> dict[str, object]:
+    """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics;
+    with ``llm`` (:func:`llm_by_role`), each role's calls, re-asks, ungrounded answers
+    (``rejected``), fall-backs, guarded subtasks and calls answered while offline."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
             "cost_usd", "wall_s"]
@@ -421,12 +433,17 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()
     data.update({k: dumped[k] for k in keys})
+    if llm:
+        data["llm"] = {role: usage.model_dump(include={
+            "calls", "reasks", "rejected", "fallbacks", "guarded", "offline", "cached"})
+            for role, usage in llm.items()}
     return data
 
 
-def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
+def metrics_json(config: RunConfig, metrics: SuiteMetrics,
+                 llm: Mapping[str, Usage] | None = None) -> str:
     """The one-line JSON object of ``maconav eval --json``."""
-    return json.dumps(metrics_record(config, metrics))
+    return json.dumps(metrics_record(config, metrics, llm))
 
 
 def compare_runs(a: Path, b: Path) -> list[str]:

@@ -399,8 +399,9 @@ class FaultServer:
     the script is empty it asks ``default`` (e.g. :func:`minimal_completion`, to run
     whole episodes with a few faults pushed first), else answers 410 with an error
     naming the empty script. Every request is kept in ``requests``, except ``GET
-    /v1/models``, which lists ``models`` (none by default: a server that does not say). Clients without
-    an injected transport need the network guard lifted (:func:`allow_network`).
+    /v1/models``, which lists ``models`` (none by default: a server that does not say).
+    Clients without an injected transport need the network guard lifted
+    (:func:`allow_network`).
 
     >>> import httpx
     >>> with FaultServer([ServerReply(chat_completion("hi"))]) as server:

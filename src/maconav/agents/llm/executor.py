@@ -13,8 +13,8 @@ choosing it returns its proposal unchanged.
 
 An answer must be grounded: when the subtask's target is on the map (a target stand is
 offered), a frontier does not bring the robot closer and is rejected (re-asked, then
-the map executor answers). The offered vertices exclude the robot's own (a zero-cost move is Stop), so a choice always
-moves it.
+the map executor answers). The offered vertices exclude the robot's own (a zero-cost
+move is Stop), so a choice always moves it.
 
 A progress guard watches where accepted choices lead. A step driven by the model's
 choice (not the map executor's own) that reaches no new vertex and brings no target

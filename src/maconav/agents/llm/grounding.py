@@ -24,7 +24,7 @@ True
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -32,8 +32,8 @@ from typing import Any
 from pydantic import BaseModel
 
 from maconav.agents.llm.prompts import load_prompt
-from maconav.llm.schema import example_strings
 from maconav.agents.planning import split_instruction
+from maconav.llm.schema import example_strings
 from maconav.types import Landmark, LandmarkSpec, Plan, Subtask
 from maconav.vocabulary import COLOUR_SYNONYMS, COLOURS, NOUNS
 
@@ -198,9 +198,9 @@ def copied(value: str, example: str) -> bool:
                            or ("<" in value and said in " ".join(words_of(example))))
 
 
-def copied_fields(prompt: str, answer: BaseModel) -> list[str]:
-    """The free-text fields of ``answer`` (nested ones too) that copy the prompt's example."""
-    example = example_answer(prompt)
+def copies(example: Mapping[str, str], data: Any) -> list[str]:
+    """The free-text fields of ``data`` (a reply's JSON, nested fields too) that copy
+    ``example`` (a prompt's example reply, field by field)."""
     out: list[str] = []
 
     def visit(name: str, value: Any) -> None:
@@ -213,8 +213,13 @@ def copied_fields(prompt: str, answer: BaseModel) -> list[str]:
         elif isinstance(value, str) and name in example and copied(value, example[name]):
             out.append(name)
 
-    visit("", answer.model_dump())
+    visit("", data)
     return list(dict.fromkeys(out))
+
+
+def copied_fields(prompt: str, answer: BaseModel) -> list[str]:
+    """The free-text fields of ``answer`` that copy prompt ``prompt``'s example."""
+    return copies(example_answer(prompt), answer.model_dump())
 
 
 def copy_problem(prompt: str, answer: BaseModel) -> str | None:
