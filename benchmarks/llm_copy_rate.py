@@ -90,7 +90,9 @@ def live(args: argparse.Namespace) -> dict[str, Any]:
         messages = [Message.system(system), *request.messages[1:]]
         rows[(name, "asked")] += 1
         try:
-            reply = client.complete(request.model_copy(update={"messages": messages}))
+            decoding = request.decoding.model_copy(update={"max_tokens": args.max_tokens})
+            reply = client.complete(request.model_copy(update={"messages": messages,
+                                                               "decoding": decoding}))
         except Exception as error:  # noqa: BLE001 (an unusable reply is data here)
             rows[(name, f"unusable ({type(error).__name__})")] += 1
             continue
@@ -129,6 +131,7 @@ def main() -> None:
     lv.add_argument("--structured-mode", default="json_object_schema")
     lv.add_argument("--timeout", type=float, default=120.0)
     lv.add_argument("--per-role", type=int, default=6)
+    lv.add_argument("--max-tokens", type=int, default=128)
     lv.add_argument("--out", type=Path, help="also write the replies here (JSON)")
     cas = sub.add_parser("cassette")
     cas.add_argument("cassette", type=Path)

@@ -7,6 +7,7 @@
     maconav report RUN_DIR… [--out DIR]                 Markdown tables and PNG figures
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
+    maconav doctor --llm URL --model M                  an LLM server's modes and speed
     maconav run --robot limo-serial --port PATH         one episode on an AgileX Limo
     maconav limo-emulator [--mode M] [--noise B] …      a fake Limo base on a pty
     maconav run --robot rosbridge --host H [--port P]   one episode over ROS 2 rosbridge
@@ -177,6 +178,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, help="where report.md and figures/ go (default "
                                               "RUN_DIR/report for one run, ./report for "
                                               "several)")
+    doc = sub.add_parser("doctor", help="what an LLM server honours and how fast it is")
+    doc.add_argument("--llm", required=True, metavar="BASE_URL")
+    doc.add_argument("--model", required=True)
+    doc.add_argument("--llm-timeout", type=_positive, default=120.0, metavar="SECONDS")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
     cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
     return parser
@@ -441,6 +446,13 @@ def _cmd_suites(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from maconav.eval.doctor import diagnose
+
+    print(diagnose(args.llm, args.model, timeout=args.llm_timeout).table())
+    return 0
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     diffs = compare_runs(*args.runs)
     for line in diffs:
@@ -451,7 +463,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 _COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate, "report": _cmd_report,
              "transfer": _cmd_transfer,
-             "suites": _cmd_suites, "compare": _cmd_compare}
+             "suites": _cmd_suites, "compare": _cmd_compare, "doctor": _cmd_doctor}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

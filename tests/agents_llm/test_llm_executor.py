@@ -125,3 +125,34 @@ def test_economy_follows_the_chosen_vertex_without_asking(scene: Scene,
                                               pose=scene.description.pose))
     executor.decide(scene.subtask, scene.description, [])  # a surprise: decide afresh
     assert len(backend.requests) == 2
+
+
+# -- grounding and the progress guard -------------------------------------------------------
+
+def test_a_frontier_while_the_target_is_mapped_is_rejected() -> None:
+    from maconav.agents.llm.executor import MoveAnswer, Option, _move_problem
+
+    options = {4: Option(4, "target", (4, 0), 3.0), 9: Option(9, "frontier", (9, 1), 7.0)}
+    why = _move_problem(MoveAnswer(reason="", vertex=9), options, frozenset({4}))
+    assert why is not None and "v4 is next to it (3 actions); v9 is a frontier" in why
+    assert _move_problem(MoveAnswer(reason="", vertex=4), options, frozenset({4})) is None
+    assert _move_problem(MoveAnswer(reason="", vertex=9), {9: options[9]}, frozenset()) is None
+
+
+def test_the_guard_warns_then_hands_over_after_idle_model_driven_steps() -> None:
+    from maconav.agents.llm.executor import _Guard
+
+    guard = _Guard()
+    said = []
+    for here in [1, 2, 1, 2, 1, 2, 1, 2, 1]:  # oscillating between two known vertices
+        said.append(guard.observe(0, here, 5.0, steps=3))
+        guard.driven = True
+    assert said == ["", "", "", "", "warn", "", "", "hand over", ""]
+    assert "(v1 → v2 → v1)" in guard.evidence()
+    # progress (a new vertex, or a target stand closer) resets the count
+    fresh = _Guard()
+    steps = [fresh.observe(0, v, cost, steps=2) for v, cost in [(1, 9), (1, 8), (1, 7)]]
+    assert steps == ["", "", ""]
+    # steps the map executor chose are not the model's to answer for
+    rules = _Guard()
+    assert [rules.observe(0, v, 5.0, steps=1) for v in [1, 1, 1]] == ["", "", ""]

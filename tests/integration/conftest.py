@@ -15,7 +15,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,18 +93,21 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
 
 
 @contextmanager
-def running_llama_server(model_path: Path, workdir: Path) -> Iterator[LlamaServer]:
-    """Start ``python -m llama_cpp.server`` on `model_path`, wait for it, stop it at exit.
+def running_llama_server(model_path: Path, workdir: Path,
+                         command: Callable[[int], list[str]] | None = None,
+                         alias: str = MODEL_ALIAS) -> Iterator[LlamaServer]:
+    """Start ``python -m llama_cpp.server`` on `model_path` (or ``command(port)``, serving
+    model ``alias``), wait for it, stop it at exit.
 
     Fails the test (with the tail of the server's log) if the server exits during startup
     or does not answer ``GET /v1/models`` within the deadline.
     """
     log_path = workdir / "server.log"
     port = _free_port()
-    cmd = [
+    cmd = command(port) if command is not None else [
         sys.executable, "-m", "llama_cpp.server",
         "--model", str(model_path),
-        "--model_alias", MODEL_ALIAS,
+        "--model_alias", alias,
         "--host", "127.0.0.1",
         "--port", str(port),
         "--n_ctx", "2048",
@@ -140,7 +143,7 @@ def running_llama_server(model_path: Path, workdir: Path) -> Iterator[LlamaServe
                 )
             time.sleep(0.1)
         yield LlamaServer(
-            base_url=base_url, model=MODEL_ALIAS, pid=proc.pid,
+            base_url=base_url, model=alias, pid=proc.pid,
             log_path=log_path, model_path=model_path,
         )
     finally:
