@@ -1,7 +1,9 @@
 """How often a model copies the prompt's example reply instead of answering.
 
 A reply copies when one of its free-text fields (summary, reason, evidence, why,
-correction) repeats the example's text word for word, or its ``<placeholder>``.
+correction) repeats the example's text word for word, or its ``<placeholder>``. The
+other fields are enums of the situation's own values (a grammar lets nothing else
+through), so copying them is not measured; the planner's decomposition has none.
 
 ``live``: the requests of one chain-3 episode (every role on the mirror, seed 0), up
 to ``--per-role`` of each kind spread over the episode, are sent to a server with the
@@ -14,6 +16,8 @@ live in the system parts), and the copies counted against that revision's exampl
 ``cassette``: the copies in the replies a run recorded (``--cassette FILE``):
 
     python benchmarks/llm_copy_rate.py cassette runs/gemma.cassette.jsonl
+
+``recount``: the copies in the replies a ``live --out FILE`` saved.
 """
 
 from __future__ import annotations
@@ -39,6 +43,14 @@ PROMPTS = {"PlanAnswer": "planner_decompose", "VerifyAnswer": "planner_verify",
            "SceneAnswer": "observer", "MoveAnswer": "executor",
            "ReviewAnswer": "global_reflector"}
 ROOT = Path(__file__).resolve().parents[1]
+#: The answers' free-text fields (``Short`` in the answer models).
+FREE_TEXT = frozenset({"summary", "reason", "evidence", "why", "correction"})
+
+
+def examples_of(rev: str | None) -> dict[str, dict[str, str]]:
+    """Per answer kind, the free-text fields of its prompt's example reply."""
+    return {k: {f: t for f, t in example_strings(system_part(p, rev)).items() if f in FREE_TEXT}
+            for k, p in PROMPTS.items()}
 
 
 def system_part(prompt: str, rev: str | None) -> str:
@@ -79,7 +91,7 @@ def table(rows: Counter[tuple[str, str]]) -> dict[str, dict[str, int]]:
 
 def live(args: argparse.Namespace) -> dict[str, Any]:
     rows: Counter[tuple[str, str]] = Counter()
-    examples = {k: example_strings(system_part(p, args.prompts_rev)) for k, p in PROMPTS.items()}
+    examples = examples_of(args.prompts_rev)
     client = OpenAICompatibleClient(args.llm, args.model, structured_mode=args.structured_mode,
                                     timeout=args.timeout)
     replies = []
@@ -106,7 +118,7 @@ def live(args: argparse.Namespace) -> dict[str, Any]:
 
 def from_cassette(args: argparse.Namespace) -> dict[str, Any]:
     rows: Counter[tuple[str, str]] = Counter()
-    examples = {k: example_strings(system_part(p, args.prompts_rev)) for k, p in PROMPTS.items()}
+    examples = examples_of(args.prompts_rev)
     for line in Path(args.cassette).read_text(encoding="utf-8").splitlines():
         entry = json.loads(line)
         name = kind(entry["request"].get("output") or "")
@@ -120,6 +132,22 @@ def from_cassette(args: argparse.Namespace) -> dict[str, Any]:
             data = None
         rows[(name, "copied")] += bool(data is not None and copies(examples[name], data))
     return {"prompts": args.prompts_rev or "current", "roles": table(rows)}
+
+
+def recount(args: argparse.Namespace) -> dict[str, Any]:
+    saved = json.loads(Path(args.saved).read_text(encoding="utf-8"))
+    rev = saved["prompts"] if saved["prompts"] != "current" else None
+    examples, rows = examples_of(rev), Counter[tuple[str, str]]()
+    for name, counts in saved["roles"].items():
+        rows[(name, "asked")] = counts["asked"]
+        for what, n in counts.items():
+            if what.startswith("unusable"):
+                rows[(name, what)] = n
+        rows[(name, "copied")] += 0
+    for reply in saved["replies"]:
+        rows[(reply["kind"], "copied")] += bool(copies(examples[reply["kind"]],
+                                                       json.loads(reply["text"])))
+    return {"prompts": saved["prompts"], "model": saved["model"], "roles": table(rows)}
 
 
 def main() -> None:
@@ -137,8 +165,11 @@ def main() -> None:
     cas.add_argument("cassette", type=Path)
     for p in (lv, cas):
         p.add_argument("--prompts-rev", help="git revision of the prompts (default: the tree)")
+    rc = sub.add_parser("recount")
+    rc.add_argument("saved", type=Path)
     args = parser.parse_args()
-    result = live(args) if args.command == "live" else from_cassette(args)
+    run = {"live": live, "cassette": from_cassette, "recount": recount}[args.command]
+    result = run(args)
     if args.command == "live" and args.out is not None:
         args.out.write_text(json.dumps(result, indent=1), encoding="utf-8")
     result.pop("replies", None)

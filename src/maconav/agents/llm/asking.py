@@ -130,7 +130,8 @@ class Asker:
                 self._record(attempt, "error", started, error=error,
                              transport_attempts=error.attempts, failure="transport")
                 self._fall_back(attempt, error, "transport")
-                self.ledger.server_failed(self.role, error)
+                if error.status is None or error.status >= 500 or error.status in (408, 429):
+                    self.ledger.server_failed(self.role, error)  # a 4xx is about the request
                 return None
             except ReplyError as error:
                 self.ledger.server_answered(self.role)
@@ -156,9 +157,10 @@ class Asker:
                 return None
             self._record(attempt, "reask", started, error=problem, reply=reply, usage=unusable,
                          failure=failure)
-            if said:
-                conversation.append(Message.assistant(said))
-            conversation.append(Message.user(_reask_text(problem)))
+            # the request, the last reply and why it was refused: a re-ask does not grow
+            # with every attempt (a small model's context fills fast)
+            conversation = [*messages, *([Message.assistant(said)] if said else []),
+                            Message.user(_reask_text(problem))]
             if isinstance(problem, TruncatedReplyError):
                 decoding = decoding.model_copy(update={"max_tokens": decoding.max_tokens * 2})
 
