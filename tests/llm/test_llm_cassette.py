@@ -133,6 +133,16 @@ def test_transport_errors_are_not_recorded(tmp_path: Path) -> None:
     assert not path.exists()
 
 
+def test_a_verdict_on_the_request_is_recorded_and_replayed(tmp_path: Path) -> None:
+    path = tmp_path / "calls.jsonl"
+    too_long = TransportError("HTTP 400: maximum context length is 2048 tokens", 400, 1)
+    with pytest.raises(TransportError):
+        CassetteBackend(ScriptedBackend([too_long]), path, "record").complete(ask())
+    with pytest.raises(TransportError, match="maximum context length") as caught:
+        CassetteBackend(None, path, "replay", model="scripted").complete(ask())
+    assert (caught.value.status, caught.value.attempts) == (400, 1)
+
+
 def test_a_torn_last_line_is_ignored_and_repaired(tmp_path: Path) -> None:
     path = tmp_path / "calls.jsonl"
     CassetteBackend(ScriptedBackend(['{"room": "hall"}']), path, "record").complete(ask("a"))

@@ -10,7 +10,9 @@ parameters and the strict output schema. Each line of the cassette is one call::
 or, for a call whose reply was unusable, ``"error": {"type", "message", "text"}``
 instead of ``"reply"``: a refusal or a truncated reply is the model's answer too,
 and a replay must see it again. Transport failures are not recorded (they say
-nothing about the model, and a re-record should try again).
+nothing about the model, and a re-record should try again), except a 4xx that is not
+retried (400, 404, 422, …): the server's verdict on the request itself, such as a
+prompt longer than its context, which the same request gets again.
 
 Modes: ``record`` calls the inner backend every time and appends; ``replay`` never
 calls it (a miss raises :class:`~maconav.llm.errors.CassetteMissError`); ``auto``
@@ -52,8 +54,10 @@ from maconav.llm.errors import (
     InvalidReplyError,
     RefusalError,
     ReplyError,
+    TransportError,
     TruncatedReplyError,
 )
+from maconav.llm.openai import RETRY_STATUSES
 from maconav.llm.schema import strict_schema
 from maconav.llm.testing import parse_reply
 from maconav.llm.types import ChatReply, ChatRequest, ImagePart, LLMUsage
@@ -132,6 +136,15 @@ class CassetteBackend:
                 "type": type(error).__name__, "message": str(error), "text": error.text,
                 "usage": None if error.usage is None else error.usage.model_dump()}})
             raise
+        except TransportError as error:
+            if error.status is not None and 400 <= error.status < 500 \
+                    and error.status not in RETRY_STATUSES:
+                # the server's verdict on the request itself (too long a prompt, say):
+                # the same request gets it again, so a replay must see it too
+                self._record({"key": key, "request": summary, "error": {
+                    "type": "TransportError", "message": str(error), "status": error.status,
+                    "attempts": error.attempts}})
+            raise
         self._record({"key": key, "request": summary, "reply": {
             "text": reply.text, "usage": reply.usage.model_dump(), "model": reply.model,
             "finish_reason": reply.finish_reason, "latency_s": reply.latency_s}})
@@ -171,6 +184,8 @@ class CassetteBackend:
 def _replay(request: ChatRequest, entry: dict[str, Any]) -> ChatReply:
     if "error" in entry:
         error = entry["error"]
+        if error["type"] == "TransportError":
+            raise TransportError(error["message"], error["status"], error["attempts"])
         usage = error.get("usage")
         raise _REPLY_ERRORS[error["type"]](
             error["message"], error["text"],

@@ -13,7 +13,8 @@ episode completes whatever the server does.
 A model whose answers keep failing costs calls for nothing: after ``bench_after``
 fall-backs in a row (unusable or ungrounded answers) the role is benched, booked as
 ``guarded``: its next ``bench_for`` asks are answered by the rules without a call
-(``fallback`` records with ``failure="benched"``), then the model is tried again.
+(``fallback`` records with ``failure="benched"``), then the model is tried again; each
+benching of the episode lasts twice as long as the one before.
 
 Every attempt is a :class:`~maconav.llm.accounting.CallRecord`: ``reask``
 (rejected, asked again), ``ok`` (accepted) or ``error`` (rejected, nothing
@@ -54,6 +55,8 @@ Check = Callable[[T], str | None]
 
 #: How much of an error goes into the ledger and back to the model.
 _ERROR_CHARS = 400
+#: How much of an unusable reply is shown back to the model (a runaway one can be long).
+_SAID_CHARS = 1000
 #: Secrets must never reach the ledger, even when a server echoes a header back.
 _SECRET = re.compile(r"(sk-[A-Za-z0-9_\-]{8,}|Bearer\s+\S+|api[_-]?key\W*\S+)", re.IGNORECASE)
 
@@ -107,6 +110,7 @@ class Asker:
                 self._failed, self._benched = 0, self.bench_for
                 self.guarded(f"{self.bench_after} answers in a row were unusable or "
                              f"ungrounded; the rules answer the next {self.bench_for} asks")
+                self.bench_for *= 2  # a model that keeps failing is asked less and less
         return answer
 
     def _ask(self, messages: Sequence[Message], output: type[T], check: Check[T] | None,
@@ -159,7 +163,7 @@ class Asker:
                          failure=failure)
             # the request, the last reply and why it was refused: a re-ask does not grow
             # with every attempt (a small model's context fills fast)
-            conversation = [*messages, *([Message.assistant(said)] if said else []),
+            conversation = [*messages, *([Message.assistant(said[:_SAID_CHARS])] if said else []),
                             Message.user(_reask_text(problem))]
             if isinstance(problem, TruncatedReplyError):
                 decoding = decoding.model_copy(update={"max_tokens": decoding.max_tokens * 2})
