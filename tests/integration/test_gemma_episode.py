@@ -70,11 +70,17 @@ def test_the_chat_template_keeps_the_system_prompt(gemma_server: LlamaServer) ->
 
 def test_every_role_on_gemma_ends_grounded_and_booked(gemma_server: LlamaServer,
                                                       tmp_path: Path) -> None:
-    config = RunConfig(suite="chain-3", episodes=1, master=MasterConfig(
+    # seed 1 and these decoding settings are those the cassette was recorded with
+    # (docs/results.md, "Gemma 3 270M"); a capped episode, not a benchmark
+    config = RunConfig(suite="chain-3", episodes=1, seed_offset=1, master=MasterConfig(
         max_steps_base=30, max_steps_per_subtask=10), llm=LLMConfig(
         base_url=gemma_server.base_url, model=ALIAS, structured_mode="json_object_schema",
-        schedule="economy", timeout=300, cassette=CASSETTE, cassette_mode="auto"))
-    CASSETTE.parent.mkdir(exist_ok=True)
+        schedule="economy", timeout=900, max_tokens=128, cassette=CASSETTE,
+        cassette_mode="auto"))
+    cassette = tmp_path / "calls.jsonl"  # auto mode appends: never to the committed file
+    if CASSETTE.exists():
+        cassette.write_bytes(CASSETTE.read_bytes())
+    config.llm.cassette = cassette
     with allow_network():
         _, [result] = run_suite(config, out=tmp_path / "run")
     assert result.final_phase in ("DONE", "FAILED") and result.reason  # it ended

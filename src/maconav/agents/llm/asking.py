@@ -10,8 +10,9 @@ then :meth:`Asker.ask` returns None and the agent answers with its rule-based
 fallback. A transport failure or an exhausted budget falls back at once: an
 episode completes whatever the server does.
 
-A model whose answers keep failing costs calls for nothing: after ``bench_after``
-fall-backs in a row (unusable or ungrounded answers) the role is benched, booked as
+A model whose answers keep failing costs calls for nothing: with ``bench_after`` set
+(the LLM agents set :data:`BENCH_AFTER`; the LLM baselines do not), after that many
+fall-backs in a row on unusable or ungrounded answers the role is benched, booked as
 ``guarded``: its next ``bench_for`` asks are answered by the rules without a call
 (``fallback`` records with ``failure="benched"``), then the model is tried again; each
 benching of the episode lasts twice as long as the one before.
@@ -55,6 +56,8 @@ Check = Callable[[T], str | None]
 
 #: How much of an error goes into the ledger and back to the model.
 _ERROR_CHARS = 400
+#: Fall-backs in a row on unusable or ungrounded answers that bench an LLM agent's role.
+BENCH_AFTER = 4
 #: How much of an unusable reply is shown back to the model (a runaway one can be long).
 _SAID_CHARS = 1000
 #: Secrets must never reach the ledger, even when a server echoes a header back.
@@ -74,7 +77,7 @@ class Asker:
     """Asks one backend on behalf of one role, and books every attempt in the ledger."""
 
     def __init__(self, backend: LLMBackend, ledger: CallLedger, role: str, max_reasks: int = 2,
-                 decoding: Decoding | None = None, bench_after: int = 4,
+                 decoding: Decoding | None = None, bench_after: int | None = None,
                  bench_for: int = 16) -> None:
         if max_reasks < 0:
             raise ValueError(f"max_reasks must be >= 0, got {max_reasks}")
@@ -106,7 +109,7 @@ class Asker:
             self._failed = 0
         elif self.ledger.records and self.ledger.records[-1].failure in ("reply", "grounding"):
             self._failed += 1
-            if self._failed >= self.bench_after:
+            if self.bench_after is not None and self._failed >= self.bench_after:
                 self._failed, self._benched = 0, self.bench_for
                 self.guarded(f"{self.bench_after} answers in a row were unusable or "
                              f"ungrounded; the rules answer the next {self.bench_for} asks")

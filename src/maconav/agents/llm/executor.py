@@ -37,7 +37,7 @@ from functools import lru_cache
 from pydantic import Field, create_model
 
 from maconav.agents.execution import MapExecutor
-from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.asking import BENCH_AFTER, Asker
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
@@ -189,7 +189,8 @@ class LLMExecutor:
             raise ValueError(f"guard_steps must be >= 1, got {guard_steps}")
         self.fallback = fallback or MapExecutor()
         self.schedule = Schedule(schedule)
-        self.asker = Asker(backend, ledger, "executor", max_reasks, decoding)
+        self.asker = Asker(backend, ledger, "executor", max_reasks, decoding,
+                           bench_after=BENCH_AFTER)
         self.guard_steps = guard_steps
         self._reset_state()
 

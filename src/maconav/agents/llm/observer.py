@@ -27,7 +27,7 @@ from typing import Any
 
 from pydantic import Field, create_model
 
-from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.asking import BENCH_AFTER, Asker
 from maconav.agents.llm.grounding import copy_problem, summary_problem, target_problem
 from maconav.agents.llm.prompts import bullets, landmark_text, load_prompt, point, subtask_text
 from maconav.agents.llm.schedule import Schedule, fingerprint
@@ -75,7 +75,8 @@ class LLMObserver:
         self.fallback = fallback or SemanticObserver()
         self.schedule = Schedule(schedule)
         self.vision = vision
-        self.asker = Asker(backend, ledger, "observer", max_reasks, decoding)
+        self.asker = Asker(backend, ledger, "observer", max_reasks, decoding,
+                           bench_after=BENCH_AFTER)
         self._last: tuple[str, SceneAnswer] | None = None
 
     def describe(self, views: Views, subtask: Subtask | None) -> SceneDescription:

@@ -42,7 +42,7 @@ from typing import Any, Literal
 
 from pydantic import Field, create_model
 
-from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.asking import BENCH_AFTER, Asker
 from maconav.agents.llm.grounding import plan_differences, plan_problem
 from maconav.agents.llm.prompts import (
     bullets,
@@ -163,7 +163,8 @@ class LLMPlanner:
                  decoding: Decoding | None = None, patience: int = 2) -> None:
         self.fallback = fallback or RuleBasedPlanner()
         self.schedule = Schedule(schedule)
-        self.asker = Asker(backend, ledger, "planner", max_reasks, decoding)
+        self.asker = Asker(backend, ledger, "planner", max_reasks, decoding,
+                           bench_after=BENCH_AFTER)
         self.patience = patience
         self._denied: tuple[int, int] = (-1, 0)  # (subtask, verifications denied in a row)
         self._guarded: set[int] = set()

@@ -19,7 +19,7 @@ from typing import Any
 
 from pydantic import Field, create_model
 
-from maconav.agents.llm.asking import Asker
+from maconav.agents.llm.asking import BENCH_AFTER, Asker
 from maconav.agents.llm.prompts import bullets, load_prompt, point
 from maconav.agents.llm.schemas import Answer, Short, one_of
 from maconav.agents.reflection import (
@@ -87,7 +87,8 @@ class LLMGlobalReflector:
                  fallback: RuleBasedGlobalReflector | None = None, *, max_reasks: int = 2,
                  decoding: Decoding | None = None) -> None:
         self.fallback = fallback or RuleBasedGlobalReflector()
-        self.asker = Asker(backend, ledger, "global_reflector", max_reasks, decoding)
+        self.asker = Asker(backend, ledger, "global_reflector", max_reasks, decoding,
+                           bench_after=BENCH_AFTER)
 
     def review(self, history: Sequence[StepRecord], instruction: str,
                outcome: str) -> list[Experience]:
