@@ -29,8 +29,8 @@ def like_llama_cpp(request: ReceivedRequest) -> ServerReply:
                                       "4096"), status=400)
     if body.get("response_format") or body.get("tools") or "schema" in str(body["messages"]):
         return minimal_completion(request)
-    completion = body["max_tokens"]
-    return ServerReply(chat_completion("word " * completion, usage={
+    completion = body["max_tokens"]  # a model that always talks to the limit
+    return ServerReply(chat_completion("word " * completion, finish_reason="length", usage={
         "prompt_tokens": prompt, "completion_tokens": completion,
         "total_tokens": prompt + completion}), delay_s=0.002 * completion)
 

@@ -31,10 +31,9 @@ from maconav.agents.llm.mirror import mirror_answer
 from maconav.config import RunConfig, StructuredMode
 from maconav.eval.ablations import get_ablation
 from maconav.llm.accounting import CallLedger
-from maconav.llm.errors import LLMError, ServerCheckError
+from maconav.llm.errors import LLMError, ServerCheckError, TransportError
 from maconav.llm.openai import OpenAICompatibleClient
 from maconav.llm.preflight import check_url, probe, probe_client, public_url
-from maconav.llm.types import ChatReply, ChatRequest, Decoding, Message
 from maconav.tasks.suites import get_suite
 
 _FILLER = "The robot keeps a map of lattice vertices and explores frontiers. "
@@ -72,10 +71,17 @@ def _rate(tps: float | None) -> str:
     return f"{tps:.0f} tokens/s" if tps else "not measured"
 
 
-def _free(client: OpenAICompatibleClient, text: str, max_tokens: int) -> ChatReply:
-    return client.complete(ChatRequest(messages=[Message.user(text)], role="doctor",
-                                       decoding=Decoding(temperature=0.0,
-                                                         max_tokens=max_tokens)))
+def _free(client: OpenAICompatibleClient, text: str, max_tokens: int
+          ) -> tuple[int, int, float]:
+    """(prompt tokens, completion tokens, seconds) of a free-text reply, cut off or not."""
+    status, data, seconds = client.post({"messages": [{"role": "user", "content": text}],
+                                         "temperature": 0.0, "max_tokens": max_tokens})
+    usage = data.get("usage") if isinstance(data, dict) else None
+    if status != 200 or not isinstance(usage, dict):
+        message = data.get("error", {}).get("message", "") if isinstance(data, dict) else ""
+        raise TransportError(f"HTTP {status}: {message}", status=status)
+    return int(usage.get("prompt_tokens") or 0), int(usage.get("completion_tokens") or 0), \
+        seconds
 
 
 def diagnose(base_url: str, model: str, api_key: str | None = None, timeout: float = 120.0,
@@ -101,15 +107,14 @@ def diagnose(base_url: str, model: str, api_key: str | None = None, timeout: flo
         finally:
             tried.close()
     try:
-        one = _free(client, "Say hello.", 1)
-        many = _free(client, "Say hello.", 64)
-        extra = many.usage.completion_tokens - one.usage.completion_tokens
-        if extra > 0 and many.latency_s > one.latency_s:
-            found.decode_tps = extra / (many.latency_s - one.latency_s)
+        _, one, one_s = _free(client, "Count from one to one hundred.", 1)
+        _, many, many_s = _free(client, "Count from one to one hundred.", 64)
+        if many > one and many_s > one_s:
+            found.decode_tps = (many - one) / (many_s - one_s)
         text = _FILLER * 70
-        long = _free(client, text, 1)
-        found.prompt_tps = long.usage.prompt_tokens / max(long.latency_s, 1e-6)
-        found.chars_per_token = len(text) / max(long.usage.prompt_tokens, 1)
+        prompt, _, long_s = _free(client, text, 1)
+        found.prompt_tps = prompt / max(long_s - one_s, 1e-6)  # less the 1-token overhead
+        found.chars_per_token = len(text) / max(prompt, 1)
         if found.context is None:
             found.context = _context_from_error(client, len(text) * 60)
     except LLMError:

@@ -143,6 +143,22 @@ class OpenAICompatibleClient:
     def base_url(self) -> str:
         return self._base_url
 
+    def post(self, body: dict[str, Any]) -> tuple[int, Any, float]:
+        """One raw POST of ``body`` to the chat endpoint, no retries and no checks of the
+        reply: (status, JSON body or None, seconds). For measuring a server."""
+        if self._guarded:
+            check_network(self.url)
+        started = self._clock()
+        try:
+            response = self._http.post(self.url, json={"model": self._model, **body})
+        except httpx.HTTPError as error:
+            raise TransportError(f"{type(error).__name__} from {self.url}: {error}") from error
+        try:
+            data = self._scrub(response.json())
+        except ValueError:
+            data = None
+        return response.status_code, data, self._clock() - started
+
     def list_models(self) -> list[str]:
         """The model ids ``GET {base_url}/models`` lists (one attempt, no retries)."""
         url = f"{self._base_url}/models"
