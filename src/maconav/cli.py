@@ -7,6 +7,7 @@
     maconav report RUN_DIR… [--out DIR]                 Markdown tables and PNG figures
     maconav suites                                      the registered suites
     maconav compare RUN_A RUN_B                         identical episodes? (timings ignored)
+    maconav doctor --llm URL --model M                  an LLM server's modes and speed
     maconav run --robot limo-serial --port PATH         one episode on an AgileX Limo
     maconav limo-emulator [--mode M] [--noise B] …      a fake Limo base on a pty
     maconav run --robot rosbridge --host H [--port P]   one episode over ROS 2 rosbridge
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -55,6 +57,7 @@ from maconav.eval.runner import (
     default_run_dir,
     episode_instruction,
     latest_run,
+    llm_by_role,
     metrics_json,
     metrics_record,
     run_suite,
@@ -150,6 +153,9 @@ def _parser() -> argparse.ArgumentParser:
     llm.add_argument("--cassette-mode", choices=("record", "replay", "auto"))
     llm.add_argument("--spend-cap", type=_positive, metavar="USD",
                      help="stop calling models once this much is spent (needs a price table)")
+    llm.add_argument("--on-llm-failure", choices=("stop", "fallback"),
+                     help="when a role's server fails 3 calls in a row: stop the run "
+                          "(default, non-zero exit) or continue on the rule-based agents")
 
     run = sub.add_parser("run", parents=[common], help="run one episode and print its trace",
                          **_RUN_HELP)
@@ -249,6 +255,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, help="where report.md and figures/ go (default "
                                               "RUN_DIR/report for one run, ./report for "
                                               "several)")
+    doc = sub.add_parser("doctor", help="what an LLM server honours and how fast it is")
+    doc.add_argument("--llm", required=True, metavar="BASE_URL")
+    doc.add_argument("--model", required=True)
+    doc.add_argument("--llm-timeout", type=_positive, default=120.0, metavar="SECONDS")
     cmp = sub.add_parser("compare", help="check two run directories for identical episodes")
     cmp.add_argument("runs", nargs=2, type=Path, metavar="RUN_DIR")
     return parser
@@ -267,6 +277,7 @@ def _config(args: argparse.Namespace, required: Sequence[str] = (), **flags: Any
         ("structured_mode", args.structured_mode), ("timeout", args.llm_timeout),
         ("schedule", args.llm_schedule), ("cassette", args.cassette),
         ("cassette_mode", args.cassette_mode), ("spend_cap_usd", args.spend_cap),
+        ("on_failure", args.on_llm_failure),
     ) if value is not None}
     if llm:
         overrides["llm"] = llm
@@ -320,8 +331,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         check_file_target(gif, "--render")
     print(f"instruction: {episode_instruction(config, 0)}", flush=True)
     failures: list[Any] = []
-    metrics, results = run_suite(config, out, on_event=_trace_printer(args),
-                                 on_failure=failures.append)
+    try:
+        metrics, results = run_suite(config, out, on_event=_trace_printer(args),
+                                     on_failure=failures.append)
+    except KeyboardInterrupt:
+        return _interrupted(args, out, "finished episodes are")
     if not results:
         _print_failures(failures, out / "errors.jsonl", 1)
         print(f"run directory: {out}")
@@ -447,7 +461,11 @@ def _print_usage(calls: int, steps: int, usages: Sequence[Usage]) -> None:
     total = sum(usages, Usage())
     print(f"LLM: {calls} calls ({calls / max(steps, 1):.2f}/step), {total.prompt_tokens} "
           f"prompt + {total.completion_tokens} completion tokens, {total.reasks} re-asks, "
-          f"{total.fallbacks} fall-backs, {total.cached} skipped, ${total.cost_usd:.4f}")
+          f"{total.rejected} ungrounded, {total.fallbacks} fall-backs, {total.guarded} "
+          f"guarded, {total.cached} skipped, ${total.cost_usd:.4f}")
+    if total.offline:
+        print(f"LLM: a server was down; the rule-based agents answered {total.offline} calls "
+              "in its place (--on-llm-failure fallback)")
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -487,7 +505,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                      [usage for r in results for usage in r.llm.values()])
     print(f"run directory: {out}")
     if args.json:
-        print(metrics_json(config, metrics))
+        print(metrics_json(config, metrics, llm_by_role(results)))
     return EXIT_EPISODES_RAISED if failures else EXIT_OK
 
 
@@ -652,6 +670,13 @@ def _cmd_suites(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from maconav.eval.doctor import diagnose
+
+    print(diagnose(args.llm, args.model, timeout=args.llm_timeout).table())
+    return 0
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     diffs = compare_runs(*args.runs)
     for line in diffs:
@@ -662,7 +687,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 _COMMANDS = {"run": _cmd_run, "eval": _cmd_eval, "ablate": _cmd_ablate, "report": _cmd_report,
              "transfer": _cmd_transfer,
-             "suites": _cmd_suites, "compare": _cmd_compare, "replay": _cmd_replay}
+             "suites": _cmd_suites, "compare": _cmd_compare, "replay": _cmd_replay,
+             "doctor": _cmd_doctor}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -677,6 +703,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return server_main(argv[1:])
     args = _parser().parse_args(argv)
     args.argv = argv  # for the resume command after Ctrl-C
+    # Ctrl-C interrupts even a model call in flight, also where the shell started us
+    # with SIGINT ignored (a background job)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _COMMANDS[args.command](args)
     except (UnknownSuiteError, UnknownAblationError, UnsupportedMissionError, ConfigError,

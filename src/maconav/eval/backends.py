@@ -29,6 +29,7 @@ from maconav.eval.ablation_rows import get_ablation
 from maconav.eval.episode import EpisodeFailure, EpisodeOutput, episode_output
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.preflight import RunError
+from maconav.llm.errors import LLMRunError
 from maconav.tasks.suites import get_suite
 from maconav.types import CallRecord, EpisodeRecord, TraceEvent
 
@@ -64,6 +65,8 @@ def run_one(config: RunConfig, index: int, runtime: LLMRuntime | None = None,
             runtime = _worker_runtime(config)
         result = episode.run_episode(config, index, on_event=trace.append, runtime=runtime,
                                      on_calls=calls.extend, on_record=records.append)
+    except LLMRunError:  # the run cannot go on with its models: stop it
+        raise
     except Exception as exc:  # an episode's failure is data; the run goes on
         return EpisodeOutput(index, None, EpisodeFailure.of(config, index, exc))
     return episode_output(index, result, trace, calls, records[0])

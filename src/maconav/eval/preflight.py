@@ -8,7 +8,7 @@ directory. Each raises :class:`RunError` with a message naming the problem. A ne
 run-level check (e.g. that the LLM servers answer) is a function of the config appended
 to :data:`CHECKS`.
 
->>> from maconav.config import RunConfig
+>>> from maconav.config import LLMConfig, RunConfig
 >>> preflight(RunConfig(suite="chain-3"))
 >>> preflight(RunConfig(suite="nope"))  # doctest: +ELLIPSIS
 Traceback (most recent call last):
@@ -30,6 +30,7 @@ from maconav.eval.ablation_rows import (
     get_ablation,
 )
 from maconav.eval.custom_agents import AgentsError
+from maconav.eval.llm_runtime import check_servers
 from maconav.experience import BankError, ExperienceBank, writer_active
 from maconav.robots.minigrid import UnsupportedMissionError
 from maconav.tasks.suites import UnknownSuiteError, get_suite
@@ -89,8 +90,16 @@ def check_custom_agents(config: RunConfig) -> None:
         raise RunError(str(exc)) from exc
 
 
+def check_llm_servers(config: RunConfig) -> None:
+    """Every model server the run's ablation row calls answers: reachable, the model
+    listed, each role's structured mode honoured (``llm.check_servers = false`` skips)."""
+    llm = get_ablation(config.ablation).llm_config(config.llm)
+    if llm.check_servers:
+        check_servers(llm)
+
+
 CHECKS: list[Callable[[RunConfig], None]] = [check_suite, check_ablation, check_bank,
-                                             check_custom_agents]
+                                             check_custom_agents, check_llm_servers]
 
 
 def check_out_dir(out: Path, what: str = "the run directory", flag: str = "--out") -> None:

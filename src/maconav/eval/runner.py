@@ -13,7 +13,7 @@ import json
 import platform
 import re
 import subprocess
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -40,7 +40,7 @@ from maconav.eval.preflight import RunError, preflight
 from maconav.robots.base import Robot
 from maconav.robots.proxy import RobotProxy
 from maconav.tasks.suites import get_suite
-from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent
+from maconav.types import CallRecord, EpisodeRecord, Model, TraceEvent, Usage
 
 __all__ = [
     "EpisodeFailure", "EpisodeOutput", "EpisodeResult", "OracleViolation", "RunError",
@@ -93,6 +93,8 @@ def run_on_robot(config: RunConfig, robot: Robot, instruction: str,
     get_ablation(config.ablation).check_agents_option(config)
     runtime = llm_runtime(config.llm)
     try:
+        if runtime is not None and config.llm.check_servers:
+            runtime.check()
         master = get_ablation(config.ablation).master_for(config, robot.step_m,
                                                           runtime=runtime)
         robot.reset()
@@ -325,8 +327,20 @@ def _run_and_write(config: RunConfig, index: int, writer: RunWriter | None,
     return result
 
 
-def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object]:
-    """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
+def llm_by_role(results: Sequence[EpisodeResult]) -> dict[str, Usage]:
+    """The run's LLM use per role, summed over its episodes."""
+    out: dict[str, Usage] = {}
+    for result in results:
+        for role, usage in result.llm.items():
+            out[role] = out.get(role, Usage()) + usage
+    return out
+
+
+def metrics_record(config: RunConfig, metrics: SuiteMetrics,
+                   llm: Mapping[str, Usage] | None = None) -> dict[str, object]:
+    """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics;
+    with ``llm`` (:func:`llm_by_role`), each role's calls, re-asks, ungrounded answers
+    (``rejected``), fall-backs, guarded subtasks and calls answered while offline."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
             "cost_usd", "wall_s", "mission_s", "view_turns", "panoramas_per_action"]
@@ -334,12 +348,17 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()
     data.update({k: dumped[k] for k in keys})
+    if llm:
+        data["llm"] = {role: usage.model_dump(include={
+            "calls", "reasks", "rejected", "fallbacks", "guarded", "offline", "cached"})
+            for role, usage in llm.items()}
     return data
 
 
-def metrics_json(config: RunConfig, metrics: SuiteMetrics) -> str:
+def metrics_json(config: RunConfig, metrics: SuiteMetrics,
+                 llm: Mapping[str, Usage] | None = None) -> str:
     """The one-line JSON object of ``maconav eval --json``."""
-    return json.dumps(metrics_record(config, metrics))
+    return json.dumps(metrics_record(config, metrics, llm))
 
 
 def compare_runs(a: Path, b: Path) -> list[str]:
