@@ -214,9 +214,9 @@ class LandmarkSpec(Model):
     state: str | None = Field(default=None, description="on / off / open / closed / …")
     relation: str | None = Field(
         default=None, description="by_window, against_wall, in_corner, by_door, by_doorway, "
-                                  "next_to or between")
+                                  "next_to, opposite or between")
     anchors: list[AnchorSpec] = Field(
-        default_factory=list, description="next_to: one anchor; between: two")
+        default_factory=list, description="next_to, opposite: one anchor; between: two")
     room: str | None = Field(default=None, description="the room it is in, or the place's name")
     place: str | None = Field(
         default=None, description="a place, not an object: room, region, doorway, door or "
@@ -261,6 +261,8 @@ class LandmarkSpec(Model):
             text += " " + RELATION_WORDS[self.relation][0]
         elif self.relation == "next_to" and self.anchors:
             text += " next to " + self.anchors[0].phrase()
+        elif self.relation == "opposite" and self.anchors:
+            text += " opposite " + self.anchors[0].phrase()
         elif self.relation == "between" and len(self.anchors) == 2:
             a, b = self.anchors
             two = a == b and a.color is None and a.label in NOUNS

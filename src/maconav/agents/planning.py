@@ -1,10 +1,9 @@
 """The rule-based task planner: instruction → landmark-centred subtasks, and verification.
 
-Decomposition understands BabyAI's grammar exactly (``then`` and ``after you``
-order clauses, ``and`` joins clauses that may be done in any order, object
-phrases ``the/a [colour] type [location]``) and splits free English into
-clauses at sequence markers ("then", "after that", "finally", commas before a
-verb), as in the paper's example.
+Decomposition reads clauses with :mod:`maconav.agents.reading` (landmark mentions
+from the object lexicon, whatever the verbs are) and orders them as BabyAI's grammar
+does: ``then`` and ``after you`` order clauses, ``and`` joins clauses that may be done
+in any order; any other separator (a comma, a full stop, "finally", …) orders them.
 
 >>> plan = RuleBasedPlanner().decompose(
 ...     "go to the red ball and go to a key after you go to the grey door", [])
@@ -15,14 +14,12 @@ verb), as in the paper's example.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 
 from maconav.agents.protocols import Retrieved
+from maconav.agents.reading import Clause, read_clauses, read_landmark
 from maconav.agents.relations import Surroundings, relation_holds
-from maconav.phrases import PhraseError, RegionRef, parse_object_phrase, parse_region_phrase
 from maconav.types import (
-    AnchorSpec,
     Landmark,
     LandmarkSpec,
     Plan,
@@ -32,7 +29,7 @@ from maconav.types import (
     Subtask,
     Verification,
 )
-from maconav.vocabulary import COLOUR_SYNONYMS, ORDINALS, VERBS
+from maconav.vocabulary import COLOUR_SYNONYMS
 from maconav.vocabulary import COLOURS as VOCAB_COLOURS
 
 
@@ -41,77 +38,15 @@ class InstructionError(ValueError):
 
 
 COLOURS = frozenset(VOCAB_COLOURS) | frozenset(COLOUR_SYNONYMS)
-_LOCATIONS = {
-    "in front of you": "front",
-    "behind you": "behind",
-    "on your left": "left",
-    "on your right": "right",
-}
-_VERB_RE = "|".join(sorted((re.escape(v) for v in VERBS), key=len, reverse=True))
-_ORDINAL_RE = "|".join(ORDINALS)
-_ADVERBS = (rf"(?:{_ORDINAL_RE}|then|next(?! to\b)|finally|lastly|afterwards|after that|and|now|"
-            rf"please|start by|begin by|once you are there|when you get there|from there)")
-#: Sequence markers between clauses.
-_SEQ_SPLIT = re.compile(
-    rf",?\s*\b(?:and\s+)?(?:then|after that|afterwards|finally|lastly|next(?! to\b))\b\s*,?"
-    rf"|;|\.\s+|,\s*(?=(?:{_ADVERBS}\b[\s,]*)*(?:{_VERB_RE})\b)"
-)
-_LEADING = re.compile(rf"^(?:{_ADVERBS}\b[\s,]*)+")
-_AND_SPLIT = re.compile(rf"\s+and\s+(?=(?:{_VERB_RE})\b)")
-_AFTER_YOU = re.compile(r"\s+after you\s+")
-_BEFORE_YOU = re.compile(r"\s+before you\s+")
-#: "Your first stop is X" / "your final stop is X" read as "go to X".
-_STOP_IS = re.compile(r"\byour (?:\w+ )?stop is\b")
-_RELATION = re.compile(
-    r"\s+(?=(?:by|near|next to|against|between|beside|behind|in front of|on|in|at|under|"
-    r"across from|opposite|with)\s)"
-)
-_ARTICLES = {"the": True, "a": False, "an": False}
-#: Words that end the name of a room or an area ("the print room", "the aisle").
-_PLACE_HEADS = frozenset(
-    "room office kitchen bedroom bathroom hallway corridor lobby reception gym laboratory "
-    "lab studio study hall aisle passage area lounge".split())
-_PLACE_VERBS = frozenset({"enter", "pass through"})
-_PRONOUNS = frozenset({"it", "them", "there"})
-
-
-def _babyai_object(text: str, phrase: str) -> LandmarkSpec:
-    """BabyAI's object phrase: ``[the|a] [colour] type [relation…] [location]``."""
-    location = None
-    for form, loc in _LOCATIONS.items():
-        if text.endswith(" " + form):
-            location, text = loc, text[: -len(form) - 1]
-            break
-    head, *relations = _RELATION.split(text, maxsplit=1)
-    tokens = head.split()
-    definite = True
-    if tokens and tokens[0] in _ARTICLES:
-        definite = _ARTICLES[tokens.pop(0)]
-    if not tokens:
-        raise InstructionError(f"no object in {phrase!r}")
-    colours = [COLOUR_SYNONYMS.get(t, t) for t in tokens[:-1] if t in COLOURS]
-    label = tokens[-1]
-    words = [t for t in tokens[:-1] if t not in COLOURS] + [r.strip() for r in relations]
-    return LandmarkSpec(label=None if label == "object" else label,
-                        color=colours[0] if colours else None, location=location,
-                        definite=definite, words=words)
-
-
-def _place(ref: RegionRef) -> LandmarkSpec:
-    if ref.kind in ("room", "region"):
-        return LandmarkSpec(place=ref.kind, room=ref.name)
-    room = ref.other or ref.name or None
-    return LandmarkSpec(label="door" if ref.kind != "doorway" else None, place=ref.kind,
-                        room=room, words=[ref.phrase()])
 
 
 def parse_object(phrase: str, verb: str = "go to") -> LandmarkSpec:
-    """Parse a landmark phrase into a LandmarkSpec.
+    """Parse a landmark phrase into a LandmarkSpec (:func:`maconav.agents.reading.read_landmark`).
 
     Indoor phrases follow :mod:`maconav.phrases` ("the switched-off black printer
     against the wall in the print room"; unknown modifiers are skipped), places become
-    ``place`` specs ("the kitchen", "the door into the office"), and anything else is
-    read as BabyAI's ``the red ball on your left``.
+    ``place`` specs ("the kitchen", "the door into the office"), and BabyAI's phrases
+    read as before ("the red ball on your left").
 
     >>> spec = parse_object("the black swivel chair by the window")
     >>> spec.label, spec.color, spec.relation
@@ -119,73 +54,38 @@ def parse_object(phrase: str, verb: str = "go to") -> LandmarkSpec:
     >>> parse_object("the kitchen", "enter").place
     'room'
     """
-    text = " ".join(phrase.strip(" ,.").lower().split())
-    body = re.sub(r"^(?:the|a|an)\s+", "", text)
-    head = re.split(r" (?:between|by|along|of|behind|into|to|in|next to|near) ", body)[0]
-    if body in _PRONOUNS:
-        return LandmarkSpec(label=body)
-    via = re.fullmatch(r"(.+?) (?:through|via) the (glass door|door|doorway)", body)
-    if via is not None and verb in _PLACE_VERBS:  # "enter the lab through the glass door"
-        return _place(RegionRef(via.group(2), re.sub(r"^the ", "", via.group(1))))
-    looks_like_place = verb in _PLACE_VERBS or head.rpartition(" ")[2] in _PLACE_HEADS
-    if looks_like_place or re.match(
-            r"(?:glass door|door|doorway) (?:into|to|of|leading|between) ", body):
-        region = parse_region_phrase(text)
-        if region is not None and (looks_like_place or region.kind not in ("room", "region")):
-            return _place(region)
-    try:
-        ref = parse_object_phrase(text, strict=False)
-    except PhraseError:
-        return _babyai_object(text, phrase)
-    return LandmarkSpec(
-        label=ref.category, color=ref.color, state=ref.state, relation=ref.relation,
-        anchors=[AnchorSpec(label=a.category, color=a.color) for a in ref.anchors],
-        room=ref.room, definite=not text.startswith(("a ", "an ")),
-        words=[ref.material] if ref.material else [])
+    spec = read_landmark(phrase, verb)
+    if spec is None:
+        raise InstructionError(f"no landmark in {phrase!r}")
+    return spec
 
 
-def _clause(text: str) -> tuple[str, LandmarkSpec] | None:
-    match = re.match(rf"({_VERB_RE})\b\s*(.*)$", text)
-    if match is None or not match.group(2):
-        return None
-    verb = VERBS[match.group(1)]
-    return verb, parse_object(match.group(2), verb)
-
-
-def _groups(text: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
-    """Ordered groups of (clause text, verb, landmark) for one sequential segment."""
-    for pattern, reverse in ((_AFTER_YOU, True), (_BEFORE_YOU, False)):
-        parts = pattern.split(text, maxsplit=1)
-        if len(parts) == 2:
-            first, second = (parts[1], parts[0]) if reverse else parts
+def _groups(clauses: list[Clause]) -> list[list[Clause]]:
+    """Ordered groups of clauses joined by "and", "after you" or "before you"."""
+    for k, clause in enumerate(clauses[1:], start=1):
+        if clause.join in ("after", "before"):
+            first, second = clauses[:k], clauses[k:]
+            if clause.join == "after":
+                first, second = second, first
             return _groups(first) + _groups(second)
-    group = []
-    for part in _AND_SPLIT.split(text):
-        part = _LEADING.sub("", part.strip(" ,.")).strip()
-        parsed = _clause(part)
-        if parsed is not None:
-            group.append((part, *parsed))
-    return [group] if group else []
+    return [clauses] if clauses else []
 
 
 def split_instruction(instruction: str) -> list[list[tuple[str, str, LandmarkSpec]]]:
-    """All ordered groups of the instruction (see module docstring).
+    """All ordered groups of the instruction, as (clause text, verb, landmark).
 
-    A pronoun object ("pass through it") refers to the previous clause's landmark.
+    Clauses come from :func:`maconav.agents.reading.read_clauses`; a clause joined to
+    the previous one by any separator but a plain "and" (or "after you" / "before you")
+    starts a new sequential segment.
     """
-    text = re.sub(r"\s+", " ", instruction.strip().lower()).rstrip(".!")
-    text = _STOP_IS.sub("go to", text)
-    groups: list[list[tuple[str, str, LandmarkSpec]]] = []
-    for segment in _SEQ_SPLIT.split(text):
-        if segment and segment.strip(" ,"):
-            groups.extend(_groups(segment.strip(" ,")))
-    previous: LandmarkSpec | None = None
-    for group in groups:
-        for i, (clause, verb, spec) in enumerate(group):
-            if spec.label in _PRONOUNS and previous is not None:
-                group[i] = (clause, verb, previous)
-            previous = group[i][2]
-    return groups
+    segments: list[list[Clause]] = []
+    for clause in read_clauses(instruction):
+        if clause.join in ("first", "then") or not segments:
+            segments.append([clause])
+        else:
+            segments[-1].append(clause)
+    return [[(c.text, c.verb, c.spec) for c in group]
+            for segment in segments for group in _groups(segment)]
 
 
 def front_point(pose: Pose, step: float) -> tuple[float, float]:

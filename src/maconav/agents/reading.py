@@ -1,0 +1,421 @@
+"""Reading free English into clauses: (verb, landmark, how it joins the clause before).
+
+The reader does not need to know the verbs. It finds the *landmark mentions* of an
+instruction from the object lexicon (:mod:`maconav.vocabulary`): a determiner
+followed by words that end in an object category ("the black swivel chair"), a door
+("the kitchen door"), a room or area ("the print room", "the aisle"), a wall, window
+or corner, or a pronoun ("it", "there"). Whatever stands between two mentions decides
+how they relate:
+
+- a linking preposition alone ("next to", "opposite", "between", "in", "of", "into"
+  after a door …) makes the second mention a *modifier* of the first: a relation and its
+  anchors, the room it is in, the room a door leads to, the rest of a region's name;
+- anything else opens a new clause, and those words are its verb phrase, whatever the
+  verb is ("swing by", "make a stop at", "come back to", or none at all in an elliptical
+  "…, then to the sink"). The verb phrase is only read for what kind of move it is:
+  into a place ("into", "enter", "inside") is ``enter``; through, past, along, down or
+  across it is ``pass through``; "find", "locate", "look", "search", "seek" is
+  ``find``; anything else is ``go to``. A clause with no verb phrase repeats the
+  previous clause's verb.
+
+A pronoun stands for the previous clause's landmark, unless it sits in a subordinate
+phrase ("once you are there", "when you have found it", "from there"). How clauses join
+follows BabyAI's grammar: a plain "and" joins clauses that may be done in any order,
+"A after you B" / "A before you B" reorder, and any other separator (a comma, a full
+stop, "then", "finally", …) orders them.
+
+Words before a mention that are not a determiner ("the big comfy sofa") are kept as
+other words; an unknown noun ("a stop", "your tour", "the counter") is no landmark,
+except as the room of a landmark ("the couch in the den") or as the place a place verb
+names ("go into the pantry").
+
+>>> [(c.verb, c.spec.phrase()) for c in read_clauses(
+...     "swing by the grey sofa, then to the TV opposite it, and wait in the kitchen")]
+[('go to', 'grey sofa'), ('go to', 'tv opposite the grey sofa'), ('enter', 'kitchen')]
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Literal
+
+from maconav.phrases import PhraseError, split_head
+from maconav.types import AnchorSpec, LandmarkSpec
+from maconav.vocabulary import (
+    COLOUR_SYNONYMS,
+    COLOURS,
+    MATERIALS,
+    STATE_OF_WORD,
+    category_words,
+)
+
+Kind = Literal["object", "door", "place", "fixture", "pronoun", "location", "unknown"]
+Join = Literal["first", "and", "then", "after", "before"]
+
+_TOKEN = re.compile(r"[a-z0-9]+(?:['’-][a-z0-9]+)*|[,;:.?!]")
+_PUNCTUATION = frozenset(",;:.?!")
+_DETERMINERS = frozenset("the a an your that this these those two both".split())
+_PRONOUNS = frozenset({"it", "them", "there"})
+#: BabyAI's object nouns (the indoor ones are :data:`maconav.vocabulary.NOUNS`).
+BABYAI_NOUNS = frozenset({"ball", "box", "key", "object"})
+#: Words that end the name of a room or an area ("the print room", "the aisle").
+PLACE_HEADS = frozenset(
+    "room office kitchen bedroom bathroom hallway corridor lobby reception gym laboratory "
+    "lab studio study hall aisle passage area lounge".split())
+#: Walls, windows and corners: what anchor-free relations are anchored on.
+_FIXTURES = {"window": "by_window", "windows": "by_window", "wall": "against_wall",
+             "walls": "against_wall", "corner": "in_corner"}
+#: BabyAI's locations, relative to the start pose.
+_LOCATIONS = {("on", "your", "left"): "left", ("on", "your", "right"): "right",
+              ("in", "front", "of", "you"): "front", ("behind", "you"): "behind"}
+_NEAR = frozenset({"next to", "beside", "near", "by", "close to", "alongside", "right next to",
+                   "right by", "near to", "at", "along", "against", "on", "in", "nearest"})
+_OPPOSITE = frozenset({"opposite", "across from", "facing", "opposite to"})
+_NEXT_TO = frozenset({"next to", "beside", "near", "by", "close to", "alongside",
+                      "right next to", "right by", "near to", "nearest", "nearest to"})
+#: Prepositions that tie a mention to the landmark before it without a relation the
+#: rules check ("the microscope on the bench", "the desk behind it").
+_OTHER_LINKS = frozenset({"on", "under", "behind", "in front of", "on top of", "beneath",
+                          "below", "above", "with", "at", "of", "near"})
+_INTO = frozenset({"into", "to", "of", "leading to", "leading into", "for"})
+_ROOM_LINKS = frozenset({"in", "inside", "of", "in the middle of"})
+#: Words that make a pronoun after them no target: "once you are there", "from there".
+_SUBORDINATE = frozenset("once when whenever after before until till from if while as "
+                         "having since".split())
+_SEQUENCE = frozenset("then after afterwards finally lastly next before followed last "
+                      "later subsequently".split())
+#: Words that never belong to a noun phrase: they end one.
+_STOPS = frozenset(
+    "to into in on at by near beside next between behind opposite across against of from "
+    "through past along down up towards toward under over around with for inside outside "
+    "via and or but then first second third fourth fifth sixth firstly secondly thirdly "
+    "fourthly finally lastly afterwards next there here now again please it them you "
+    "yourself is are was be that which who where so until till once when while before after "
+    "facing alongside beneath below above straight".split())
+_ENTER = frozenset({"enter", "entering", "into", "inside", "in"})
+_PASS = frozenset({"through", "past", "along", "down", "across", "cross", "crossing", "pass",
+                   "passing", "via", "traverse"})
+_FIND = frozenset({"find", "finding", "locate", "locating", "look", "looking", "search",
+                   "searching", "seek", "spot"})
+_GO = frozenset({"to", "towards", "toward", "at", "by", "reach", "approach", "visit", "up", "stop",
+                 "over", "back", "out", "for", "beside", "near"})
+
+
+@dataclass
+class Mention:
+    """A run of words that names something (or a pronoun, or a BabyAI location)."""
+
+    kind: Kind
+    start: int
+    end: int
+    words: list[str]
+    """the words after the determiner"""
+    determiner: str | None = None
+
+
+@dataclass
+class Clause:
+    """One navigable clause: its verb, landmark and how it joins the clause before."""
+
+    verb: str
+    spec: LandmarkSpec
+    join: Join
+    text: str
+
+
+@dataclass
+class _Draft:
+    head: Mention
+    verb: str
+    join: Join
+    verb_words: list[str]
+    links: list[tuple[str, Mention]] = field(default_factory=list)
+
+
+def tokens(text: str) -> list[str]:
+    """Lower-case words (hyphens and apostrophes kept inside words) and punctuation."""
+    return _TOKEN.findall(text.lower().replace("’", "'"))
+
+
+def _classify(words: list[str]) -> Kind:
+    text = " ".join(words)
+    if not words:
+        return "unknown"
+    if category_words(text) is not None or words[-1] in BABYAI_NOUNS:
+        return "object"
+    if words[-1] in ("door", "doorway", "doors"):
+        return "door"
+    if words[-1] in _FIXTURES:
+        return "fixture"
+    if words[-1] in PLACE_HEADS:
+        return "place"
+    return "unknown"
+
+
+def mentions(words: list[str]) -> list[Mention]:
+    """Every mention in ``words`` (see the module docstring), in order."""
+    found: list[Mention] = []
+    i = 0
+    while i < len(words):
+        location = next((loc for form, loc in _LOCATIONS.items()
+                         if tuple(words[i:i + len(form)]) == form), None)
+        if location is not None:
+            size = next(len(f) for f, loc in _LOCATIONS.items() if loc == location)
+            found.append(Mention("location", i, i + size, [location]))
+            i += size
+            continue
+        word = words[i]
+        if word in _PRONOUNS:
+            found.append(Mention("pronoun", i, i + 1, [word]))
+            i += 1
+            continue
+        if word in _DETERMINERS:
+            k = i  # the last of the determiners ("the two desks")
+            while k + 1 < len(words) and words[k + 1] in _DETERMINERS:
+                k += 1
+            j = k + 1
+            while j < len(words) and words[j] not in _PUNCTUATION and words[j] not in _STOPS \
+                    and words[j] not in _DETERMINERS:
+                j += 1
+            run = words[k + 1:j]
+            if run:
+                found.append(Mention(_classify(run), i, j, run, words[k]))
+                i = j
+                continue
+        i += 1
+    return found
+
+
+def verb_class(words: list[str]) -> str | None:
+    """The kind of move a verb phrase names (the last word that tells), or None."""
+    verb = None
+    for word in words:
+        if word in _ENTER and (word != "in" or word == words[-1]):
+            verb = "enter"
+        elif word in _PASS:
+            verb = "pass through"
+        elif word in _FIND:
+            verb = "find"
+        elif word in _GO:
+            verb = "go to"
+    return verb
+
+
+def _join(gap: list[str]) -> Join:
+    if any(a == "after" and b == "you" for a, b in zip(gap, gap[1:], strict=False)):
+        return "after"
+    if any(a == "before" and b == "you" for a, b in zip(gap, gap[1:], strict=False)):
+        return "before"
+    if any(w in _PUNCTUATION or w in _SEQUENCE for w in gap):
+        return "then"
+    return "and" if "and" in gap else "then"
+
+
+def _link(draft: _Draft, gap: list[str], m: Mention) -> bool:
+    """Is ``m``, after ``gap``, a modifier of the landmark ``draft`` is about?"""
+    if any(w in _PUNCTUATION for w in gap):
+        return False
+    words = " ".join(gap)
+    head = draft.head.kind
+    if m.kind == "location":
+        return not gap and head in ("object", "door", "pronoun")
+    if m.kind == "pronoun" and m.words == ["there"]:
+        return False
+    if draft.links and draft.links[-1][0] == "between" and words == "and" \
+            and draft.links[-1][1].determiner not in ("two", "both") \
+            and sum(rel == "between" for rel, _ in draft.links) == 1:
+        return True
+    if head == "door":
+        return m.kind in ("place", "unknown") and (words in _INTO or words == "between")
+    if head == "place" or (head == "unknown" and draft.verb in ("enter", "pass through")):
+        if m.kind == "door":
+            return words in ("through", "via")
+        return bool(gap) and m.kind != "pronoun" and words in (
+            {"between", "by", "along", "of", "behind", "near", "next to", "beside"})
+    if m.kind == "fixture":
+        return words in _NEAR or (words == "of" and m.words[-1] == "corner")
+    if m.kind in ("place", "unknown"):
+        return words in _ROOM_LINKS or (words == "of" and bool(draft.links)
+                                        and draft.links[-1][1].kind == "fixture")
+    if m.kind == "door":
+        return words in _NEAR
+    return words in _NEXT_TO or words in _OPPOSITE or words == "between" \
+        or words in _OTHER_LINKS
+
+
+def read_clauses(instruction: str) -> list[Clause]:
+    """The navigable clauses of ``instruction``, in the order written."""
+    words = tokens(instruction)
+    drafts: list[_Draft] = []
+    cursor = 0
+    carried: list[str] = []  # separators of a skipped subordinate phrase
+    for m in mentions(words):
+        gap = words[cursor:m.start]
+        draft = drafts[-1] if drafts else None
+        if draft is not None and not carried and _link(draft, gap, m):
+            draft.links.append((" ".join(gap), m))
+            cursor = m.end
+            continue
+        gap = carried + gap
+        verb = verb_class(gap)
+        if m.kind == "pronoun":
+            if draft is None or not gap or _SUBORDINATE & set(gap):
+                carried = [w for w in gap if w in _PUNCTUATION or w in _SEQUENCE]
+                cursor = m.end
+                continue
+        elif m.kind == "unknown" and verb not in ("enter", "pass through"):
+            continue
+        elif m.kind in ("fixture", "location"):
+            continue
+        previous = draft.verb if draft is not None else "go to"
+        drafts.append(_Draft(m, verb or previous, "first" if draft is None else _join(gap),
+                             gap))
+        carried = []
+        cursor = m.end
+    clauses: list[Clause] = []
+    for draft in drafts:
+        spec = _landmark(draft, clauses[-1].spec if clauses else None)
+        if spec is None:
+            continue
+        end = draft.links[-1][1].end if draft.links else draft.head.end
+        start = next((i for i in range(draft.head.start, -1, -1)
+                      if i == 0 or words[i - 1] in _PUNCTUATION), draft.head.start)
+        text = " ".join(w for w in words[start:end] if w not in _PUNCTUATION)
+        clauses.append(Clause(draft.verb, spec, draft.join, text))
+    return clauses
+
+
+def read_landmark(phrase: str, verb: str = "go to") -> LandmarkSpec | None:
+    """One landmark phrase ("the bin next to the white sink") read with ``verb``."""
+    words = tokens(phrase)
+    if words and words[0] not in _DETERMINERS and words[0] not in _PRONOUNS:
+        words = ["the", *words]
+    found = mentions(words)
+    if not found:
+        return None
+    draft = _Draft(found[0], verb, "first", [])
+    cursor = found[0].end
+    for m in found[1:]:
+        if not _link(draft, words[cursor:m.start], m):
+            break
+        draft.links.append((" ".join(words[cursor:m.start]), m))
+        cursor = m.end
+    return _landmark(draft, None)
+
+
+# --------------------------------------------------------------------------- landmarks
+
+
+def _anchor(m: Mention, previous: LandmarkSpec | None) -> AnchorSpec | None:
+    if m.kind == "pronoun":
+        if previous is None or previous.label is None or previous.place is not None:
+            return None
+        return AnchorSpec(label=previous.label, color=previous.color)
+    if m.kind != "object":
+        return None
+    try:
+        category, attrs, _ = split_head(" ".join(m.words), strict=False)
+    except PhraseError:
+        return AnchorSpec(label=m.words[-1])
+    return AnchorSpec(label=category, color=attrs.get("color"))
+
+
+def _object(draft: _Draft, previous: LandmarkSpec | None) -> LandmarkSpec:
+    head = draft.head
+    text = " ".join(head.words)
+    try:
+        label: str | None
+        label, attrs, other = split_head(text, strict=False)
+    except PhraseError:  # a BabyAI noun
+        colours = [COLOUR_SYNONYMS.get(w, w) for w in head.words[:-1]
+                   if COLOUR_SYNONYMS.get(w, w) in COLOURS]
+        attrs = {"color": colours[0]} if colours else {}
+        label = None if head.words[-1] == "object" else head.words[-1]
+        other = [w for w in head.words[:-1] if COLOUR_SYNONYMS.get(w, w) not in COLOURS]
+    spec = LandmarkSpec(label=label, color=attrs.get("color"), state=attrs.get("state"),
+                        definite=head.determiner not in ("a", "an"),
+                        words=[attrs["material"]] if "material" in attrs else [])
+    if label in BABYAI_NOUNS or label == "door":
+        spec.words = other
+    _modify(spec, draft.links, previous)
+    return spec
+
+
+def _modify(spec: LandmarkSpec, links: list[tuple[str, Mention]],
+            previous: LandmarkSpec | None) -> None:
+    """Relations, anchors, room and location of an object from its modifiers; a later
+    relation replaces an earlier one ("near the window in the corner": in the corner)."""
+    between: list[AnchorSpec] = []
+    for link, m in links:
+        if m.kind == "location":
+            spec.location = m.words[0]
+        elif m.kind == "fixture":
+            spec.relation = _FIXTURES[m.words[-1]]
+            spec.anchors = []
+        elif m.kind == "door":
+            spec.relation = "by_doorway" if m.words[-1] == "doorway" else "by_door"
+            spec.anchors = []
+        elif m.kind in ("place", "unknown"):
+            spec.room = " ".join(w.removesuffix("'s") for w in m.words)
+        elif link == "between" or (link == "and" and between):
+            anchor = _anchor(m, previous)
+            if anchor is not None:
+                between.append(anchor)
+                if m.determiner in ("two", "both"):
+                    between.append(anchor)
+            if len(between) == 2:
+                spec.relation, spec.anchors = "between", between
+                between = []
+        elif link in _NEXT_TO or link in _OPPOSITE:
+            anchor = _anchor(m, previous)
+            if anchor is not None:
+                spec.relation = "opposite" if link in _OPPOSITE else "next_to"
+                spec.anchors = [anchor]
+
+
+def _door(draft: _Draft) -> LandmarkSpec:
+    head = draft.head
+    kind = "glass door" if head.words[-2:] == ["glass", "door"] else \
+        "doorway" if head.words[-1] == "doorway" else "door"
+    attrs = {COLOUR_SYNONYMS.get(w, w) for w in head.words} & set(COLOURS)
+    named = [w.removesuffix("'s") for w in head.words[:-1]
+             if COLOUR_SYNONYMS.get(w, w) not in COLOURS and w not in MATERIALS
+             and w not in STATE_OF_WORD and not (kind == "glass door" and w == "glass")]
+    places = [m for _, m in draft.links if m.kind in ("place", "unknown")]
+    room = " ".join(places[-1].words) if places else " ".join(named) or None
+    if room is None and draft.verb not in ("enter", "pass through"):  # BabyAI's door
+        spec = LandmarkSpec(label="door", color=next(iter(sorted(attrs)), None),
+                            definite=head.determiner not in ("a", "an"),
+                            words=[w for w in head.words[:-1] if w not in COLOURS])
+        _modify(spec, draft.links, None)
+        return spec
+    phrase = " ".join(["the", *head.words, *(w for link, m in draft.links
+                                               for w in (link, m.determiner or "", *m.words)
+                                               if w)])
+    return LandmarkSpec(label=None if kind == "doorway" else "door", place=kind, room=room,
+                        words=[phrase])
+
+
+def _place(draft: _Draft) -> LandmarkSpec:
+    through = [m for link, m in draft.links if m.kind == "door"]
+    name = " ".join(draft.head.words)
+    if through:  # "enter the lab through the glass door"
+        door = _door(_Draft(through[0], "enter", "first", []))
+        return door.model_copy(update={"room": name, "words": []})
+    if not draft.links:
+        return LandmarkSpec(place="room", room=name)
+    extra = " ".join(w for link, m in draft.links
+                     for w in (link, m.determiner or "", *m.words) if w)
+    return LandmarkSpec(place="region", room=f"{name} {extra}")
+
+
+def _landmark(draft: _Draft, previous: LandmarkSpec | None) -> LandmarkSpec | None:
+    kind = draft.head.kind
+    if kind == "pronoun":
+        return previous.model_copy(deep=True) if previous is not None else None
+    if kind == "door":
+        return _door(draft)
+    if kind in ("place", "unknown"):
+        return _place(draft)
+    return _object(draft, previous)

@@ -1,0 +1,78 @@
+"""The rule-based planner on instructions written by hand (tests/data/handmade_instructions.toml):
+free English that no generator wrote. Key-point parse accuracy must be at least 0.95."""
+
+from __future__ import annotations
+
+import tomllib
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from maconav.agents.planning import RuleBasedPlanner
+from maconav.types import LandmarkSpec
+from maconav.vocabulary import MATERIALS
+
+DATA = Path(__file__).parent / "data" / "handmade_instructions.toml"
+FIELDS = ("cat", "colour", "state", "material", "loc", "rel", "anchors", "room", "place")
+CASES = tomllib.loads(DATA.read_text(encoding="utf-8"))["case"]
+
+
+def key_point(spec: LandmarkSpec) -> dict[str, object]:
+    """The fields of the data file, read off a parsed landmark."""
+    material = next((w for w in spec.words if w in MATERIALS), None)
+    anchors = [" ".join(w for w in (a.color, a.label) if w) for a in spec.anchors]
+    values = {"cat": None if spec.place else spec.label, "colour": spec.color,
+              "state": spec.state, "material": material, "loc": spec.location,
+              "rel": spec.relation, "anchors": anchors or None, "room": spec.room,
+              "place": spec.place}
+    return {k: v for k, v in values.items() if v is not None}
+
+
+def expected(point: dict[str, object]) -> dict[str, object]:
+    unknown = set(point) - set(FIELDS)
+    assert not unknown, f"unknown key-point fields {sorted(unknown)} in {DATA.name}"
+    return dict(point)
+
+
+def score(planner: RuleBasedPlanner) -> tuple[int, int, Counter[str], list[str]]:
+    """(key points right, key points expected, wrong fields by name, failure lines).
+
+    A key point is right when the plan has a subtask at its position whose every field
+    equals the expected one; a plan with too few or too many subtasks is wrong on the
+    key points it misses (and is listed as a ``count`` failure)."""
+    right = total = 0
+    kinds: Counter[str] = Counter()
+    failures = []
+    for case in CASES:
+        try:
+            got = [key_point(s.landmark) for s in planner.decompose(case["text"], []).subtasks]
+        except ValueError as error:
+            got = []
+            failures.append(f"{case['text']}: {error}")
+        want = [expected(p) for p in case["points"]]
+        total += len(want)
+        if len(got) != len(want):
+            kinds["count"] += 1
+            failures.append(f"{case['text']}\n   want {want}\n   got  {got}")
+        for g, w in zip(got, want, strict=False):
+            if g == w:
+                right += 1
+                continue
+            kinds.update(f for f in FIELDS if g.get(f) != w.get(f))
+            if len(got) == len(want):
+                failures.append(f"{case['text']}\n   want {w}\n   got  {g}")
+    return right, total, kinds, failures
+
+
+def test_the_hand_made_set_is_big_and_varied() -> None:
+    assert len(CASES) >= 60
+    sizes = Counter(len(c["points"]) for c in CASES)
+    assert min(sizes) >= 3 and max(sizes) >= 6, sizes
+
+
+def test_hand_made_instructions_parse_key_point_by_key_point() -> None:
+    right, total, kinds, failures = score(RuleBasedPlanner())
+    accuracy = right / total
+    print(f"key-point parse accuracy {right}/{total} = {accuracy:.3f}; wrong fields {dict(kinds)}")
+    assert accuracy >= 0.95, "\n".join(failures)
