@@ -1,9 +1,14 @@
-"""The rule-based planner on instructions written by hand (tests/data/handmade_instructions.toml):
-free English that no generator wrote. Key-point parse accuracy must be at least 0.95."""
+"""The rule-based planner on instructions written by hand: free English that no generator
+wrote. ``tests/data/handmade_instructions.toml`` (72 instructions) was written before the
+reader; ``handmade_instructions_heldout.toml`` (40) after it, and scored once before any
+change. Key-point parse accuracy must be at least 0.95 on each.
+
+    python -m pytest -s tests/test_handmade_instructions.py   # prints the figures
+"""
 
 from __future__ import annotations
 
-import tomllib
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -13,9 +18,18 @@ from maconav.agents.planning import RuleBasedPlanner
 from maconav.types import LandmarkSpec
 from maconav.vocabulary import MATERIALS
 
-DATA = Path(__file__).parent / "data" / "handmade_instructions.toml"
+if sys.version_info >= (3, 11):
+    import tomllib
+else:
+    import tomli as tomllib
+
+DATA = Path(__file__).parent / "data"
+SETS = ("handmade_instructions.toml", "handmade_instructions_heldout.toml")
 FIELDS = ("cat", "colour", "state", "material", "loc", "rel", "anchors", "room", "place")
-CASES = tomllib.loads(DATA.read_text(encoding="utf-8"))["case"]
+
+
+def cases(name: str) -> list[dict]:
+    return tomllib.loads((DATA / name).read_text(encoding="utf-8"))["case"]
 
 
 def key_point(spec: LandmarkSpec) -> dict[str, object]:
@@ -31,11 +45,12 @@ def key_point(spec: LandmarkSpec) -> dict[str, object]:
 
 def expected(point: dict[str, object]) -> dict[str, object]:
     unknown = set(point) - set(FIELDS)
-    assert not unknown, f"unknown key-point fields {sorted(unknown)} in {DATA.name}"
+    assert not unknown, f"unknown key-point fields {sorted(unknown)}"
     return dict(point)
 
 
-def score(planner: RuleBasedPlanner) -> tuple[int, int, Counter[str], list[str]]:
+def score(planner: RuleBasedPlanner, data: list[dict]
+          ) -> tuple[int, int, Counter[str], list[str]]:
     """(key points right, key points expected, wrong fields by name, failure lines).
 
     A key point is right when the plan has a subtask at its position whose every field
@@ -44,7 +59,7 @@ def score(planner: RuleBasedPlanner) -> tuple[int, int, Counter[str], list[str]]
     right = total = 0
     kinds: Counter[str] = Counter()
     failures = []
-    for case in CASES:
+    for case in data:
         try:
             got = [key_point(s.landmark) for s in planner.decompose(case["text"], []).subtasks]
         except ValueError as error:
@@ -65,14 +80,27 @@ def score(planner: RuleBasedPlanner) -> tuple[int, int, Counter[str], list[str]]
     return right, total, kinds, failures
 
 
-def test_the_hand_made_set_is_big_and_varied() -> None:
-    assert len(CASES) >= 60
-    sizes = Counter(len(c["points"]) for c in CASES)
+@pytest.mark.parametrize("name", SETS)
+def test_the_hand_made_sets_are_big_and_varied(name: str) -> None:
+    data = cases(name)
+    assert len(data) >= (60 if name == SETS[0] else 40)
+    sizes = Counter(len(c["points"]) for c in data)
     assert min(sizes) >= 3 and max(sizes) >= 6, sizes
+    assert len({c["text"] for c in data}) == len(data)
 
 
-def test_hand_made_instructions_parse_key_point_by_key_point() -> None:
-    right, total, kinds, failures = score(RuleBasedPlanner())
+@pytest.mark.parametrize("name", SETS)
+def test_hand_made_instructions_parse_key_point_by_key_point(name: str) -> None:
+    right, total, kinds, failures = score(RuleBasedPlanner(), cases(name))
     accuracy = right / total
-    print(f"key-point parse accuracy {right}/{total} = {accuracy:.3f}; wrong fields {dict(kinds)}")
+    print(f"{name}: key-point parse accuracy {right}/{total} = {accuracy:.3f}; "
+          f"wrong fields {dict(kinds)}")
     assert accuracy >= 0.95, "\n".join(failures)
+
+
+def test_the_score_counts_a_wrong_field_and_a_missing_key_point() -> None:
+    data = [{"text": "go to the red sofa, then the TV",
+             "points": [{"cat": "sofa", "colour": "blue"}, {"cat": "tv"}, {"cat": "bed"}]}]
+    right, total, kinds, failures = score(RuleBasedPlanner(), data)
+    assert (right, total) == (1, 3)
+    assert kinds == Counter({"colour": 1, "count": 1}) and len(failures) == 1

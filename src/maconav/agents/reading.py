@@ -70,10 +70,12 @@ _FIXTURES = {"window": "by_window", "windows": "by_window", "wall": "against_wal
 _LOCATIONS = {("on", "your", "left"): "left", ("on", "your", "right"): "right",
               ("in", "front", "of", "you"): "front", ("behind", "you"): "behind"}
 _NEAR = frozenset({"next to", "beside", "near", "by", "close to", "alongside", "right next to",
-                   "right by", "near to", "at", "along", "against", "on", "in", "nearest"})
+                   "right by", "near to", "at", "along", "against", "on", "in", "nearest",
+                   "nearest to", "closest to", "under", "below", "beneath"})
 _OPPOSITE = frozenset({"opposite", "across from", "facing", "opposite to"})
 _NEXT_TO = frozenset({"next to", "beside", "near", "by", "close to", "alongside",
-                      "right next to", "right by", "near to", "nearest", "nearest to"})
+                      "right next to", "right by", "near to", "nearest", "nearest to",
+                      "closest to"})
 #: Prepositions that tie a mention to the landmark before it without a relation the
 #: rules check ("the microscope on the bench", "the desk behind it").
 _OTHER_LINKS = frozenset({"on", "under", "behind", "in front of", "on top of", "beneath",
@@ -92,7 +94,11 @@ _STOPS = frozenset(
     "via and or but then first second third fourth fifth sixth firstly secondly thirdly "
     "fourthly finally lastly afterwards next there here now again please it them you "
     "yourself is are was be that which who where so until till once when while before after "
-    "facing alongside beneath below above straight".split())
+    "facing alongside beneath below above straight nearest closest".split())
+#: A relative clause on a landmark: "the bike that faces the mirror", "which is by …".
+_RELATIVE = frozenset({"that", "which", "where"})
+_RELATIVE_VERBS = frozenset("is are stands sits lies stand sit lie located placed standing "
+                            "sitting".split())
 _ENTER = frozenset({"enter", "entering", "into", "inside", "in"})
 _PASS = frozenset({"through", "past", "along", "down", "across", "cross", "crossing", "pass",
                    "passing", "via", "traverse"})
@@ -212,11 +218,22 @@ def _join(gap: list[str]) -> Join:
     return "and" if "and" in gap else "then"
 
 
+def link_words(gap: list[str]) -> str:
+    """The preposition a gap links with; a relative clause is read for its preposition
+    ("that is next to" → "next to", "which faces" → "opposite")."""
+    if gap and gap[0] in _RELATIVE:
+        rest = [w for w in gap[1:] if w not in _RELATIVE_VERBS]
+        if rest in (["faces"], ["face"], ["facing"]):
+            return "opposite"
+        return " ".join(rest)
+    return " ".join(gap)
+
+
 def _link(draft: _Draft, gap: list[str], m: Mention) -> bool:
     """Is ``m``, after ``gap``, a modifier of the landmark ``draft`` is about?"""
     if any(w in _PUNCTUATION for w in gap):
         return False
-    words = " ".join(gap)
+    words = link_words(gap)
     head = draft.head.kind
     if m.kind == "location":
         return not gap and head in ("object", "door", "pronoun")
@@ -254,7 +271,7 @@ def read_clauses(instruction: str) -> list[Clause]:
         gap = words[cursor:m.start]
         draft = drafts[-1] if drafts else None
         if draft is not None and not carried and _link(draft, gap, m):
-            draft.links.append((" ".join(gap), m))
+            draft.links.append((link_words(gap), m))
             cursor = m.end
             continue
         gap = carried + gap
@@ -264,8 +281,9 @@ def read_clauses(instruction: str) -> list[Clause]:
                 carried = [w for w in gap if w in _PUNCTUATION or w in _SEQUENCE]
                 cursor = m.end
                 continue
-        elif m.kind == "unknown" and verb not in ("enter", "pass through"):
-            continue
+        elif m.kind == "unknown" and (verb not in ("enter", "pass through")
+                                      or not set(gap) - _STOPS - _PUNCTUATION):
+            continue  # an unknown noun is a place only after a verb of entering or passing
         elif m.kind in ("fixture", "location"):
             continue
         previous = draft.verb if draft is not None else "go to"
@@ -275,7 +293,7 @@ def read_clauses(instruction: str) -> list[Clause]:
         cursor = m.end
     clauses: list[Clause] = []
     for draft in drafts:
-        spec = _landmark(draft, clauses[-1].spec if clauses else None)
+        spec = _landmark(draft, [c.spec for c in clauses])
         if spec is None:
             continue
         end = draft.links[-1][1].end if draft.links else draft.head.end
@@ -299,29 +317,32 @@ def read_landmark(phrase: str, verb: str = "go to") -> LandmarkSpec | None:
     for m in found[1:]:
         if not _link(draft, words[cursor:m.start], m):
             break
-        draft.links.append((" ".join(words[cursor:m.start]), m))
+        draft.links.append((link_words(words[cursor:m.start]), m))
         cursor = m.end
-    return _landmark(draft, None)
+    return _landmark(draft, [])
 
 
 # --------------------------------------------------------------------------- landmarks
 
 
-def _anchor(m: Mention, previous: LandmarkSpec | None) -> AnchorSpec | None:
+def _anchors(m: Mention, earlier: list[LandmarkSpec]) -> list[AnchorSpec]:
+    """What a modifier mention anchors on: an object, or the earlier clauses' objects a
+    pronoun stands for ("it": the last one, "them": the last two)."""
     if m.kind == "pronoun":
-        if previous is None or previous.label is None or previous.place is not None:
-            return None
-        return AnchorSpec(label=previous.label, color=previous.color)
+        objects = [AnchorSpec(label=e.label, color=e.color) for e in earlier
+                   if e.label is not None and e.place is None]
+        return objects[-2:] if m.words == ["them"] and len(objects) >= 2 else objects[-1:]
     if m.kind != "object":
-        return None
+        return []
     try:
         category, attrs, _ = split_head(" ".join(m.words), strict=False)
     except PhraseError:
-        return AnchorSpec(label=m.words[-1])
-    return AnchorSpec(label=category, color=attrs.get("color"))
+        return [AnchorSpec(label=m.words[-1])]
+    anchor = AnchorSpec(label=category, color=attrs.get("color"))
+    return [anchor, anchor] if m.determiner in ("two", "both") else [anchor]
 
 
-def _object(draft: _Draft, previous: LandmarkSpec | None) -> LandmarkSpec:
+def _object(draft: _Draft, earlier: list[LandmarkSpec]) -> LandmarkSpec:
     head = draft.head
     text = " ".join(head.words)
     try:
@@ -338,12 +359,12 @@ def _object(draft: _Draft, previous: LandmarkSpec | None) -> LandmarkSpec:
                         words=[attrs["material"]] if "material" in attrs else [])
     if label in BABYAI_NOUNS or label == "door":
         spec.words = other
-    _modify(spec, draft.links, previous)
+    _modify(spec, draft.links, earlier)
     return spec
 
 
 def _modify(spec: LandmarkSpec, links: list[tuple[str, Mention]],
-            previous: LandmarkSpec | None) -> None:
+            earlier: list[LandmarkSpec]) -> None:
     """Relations, anchors, room and location of an object from its modifiers; a later
     relation replaces an earlier one ("near the window in the corner": in the corner)."""
     between: list[AnchorSpec] = []
@@ -359,19 +380,15 @@ def _modify(spec: LandmarkSpec, links: list[tuple[str, Mention]],
         elif m.kind in ("place", "unknown"):
             spec.room = " ".join(w.removesuffix("'s") for w in m.words)
         elif link == "between" or (link == "and" and between):
-            anchor = _anchor(m, previous)
-            if anchor is not None:
-                between.append(anchor)
-                if m.determiner in ("two", "both"):
-                    between.append(anchor)
+            between += _anchors(m, earlier)
             if len(between) == 2:
                 spec.relation, spec.anchors = "between", between
                 between = []
         elif link in _NEXT_TO or link in _OPPOSITE:
-            anchor = _anchor(m, previous)
-            if anchor is not None:
+            anchors = _anchors(m, earlier)[:1]
+            if anchors:
                 spec.relation = "opposite" if link in _OPPOSITE else "next_to"
-                spec.anchors = [anchor]
+                spec.anchors = anchors
 
 
 def _door(draft: _Draft) -> LandmarkSpec:
@@ -388,7 +405,7 @@ def _door(draft: _Draft) -> LandmarkSpec:
         spec = LandmarkSpec(label="door", color=next(iter(sorted(attrs)), None),
                             definite=head.determiner not in ("a", "an"),
                             words=[w for w in head.words[:-1] if w not in COLOURS])
-        _modify(spec, draft.links, None)
+        _modify(spec, draft.links, [])
         return spec
     phrase = " ".join(["the", *head.words, *(w for link, m in draft.links
                                                for w in (link, m.determiner or "", *m.words)
@@ -410,12 +427,13 @@ def _place(draft: _Draft) -> LandmarkSpec:
     return LandmarkSpec(place="region", room=f"{name} {extra}")
 
 
-def _landmark(draft: _Draft, previous: LandmarkSpec | None) -> LandmarkSpec | None:
+def _landmark(draft: _Draft, earlier: list[LandmarkSpec]) -> LandmarkSpec | None:
+    """The landmark of a clause; ``earlier``: the landmarks of the clauses before it."""
     kind = draft.head.kind
     if kind == "pronoun":
-        return previous.model_copy(deep=True) if previous is not None else None
+        return earlier[-1].model_copy(deep=True) if earlier else None
     if kind == "door":
         return _door(draft)
     if kind in ("place", "unknown"):
         return _place(draft)
-    return _object(draft, previous)
+    return _object(draft, earlier)
