@@ -1,6 +1,7 @@
 """A stand-in model that answers as the rule-based agents would: for dry runs and tests.
 
-Like a real model it reads only the request: the instruction and the numbered
+Like a real model it reads only the request: the instruction (its plan carries every
+landmark field the rules read: state, relation, anchors, room, place) and the numbered
 detections from the prompt, the offered vertex ids and incident numbers from the
 schema's enums. Behind the LLM agents it reproduces the rule-based trajectory
 (the map executor's own choice is always the first vertex offered; "done" is
@@ -81,7 +82,10 @@ def _plan(output: type[PlanAnswer], prompt: str) -> BaseModel | str:
             "with_previous": i > 0 and s.group == plan.subtasks[i - 1].group,
             "verb": s.verb, "label": spec.label or "object", "color": spec.color or "none",
             "location": spec.location or "none", "definite": spec.definite,
-            "words": [w for phrase in spec.words for w in phrase.split() if w in words][:3]})
+            "words": [w for phrase in spec.words for w in phrase.split() if w in words][:3],
+            "state": spec.state or "none", "relation": spec.relation or "none",
+            "anchors": [{"label": a.label, "color": a.color or "none"} for a in spec.anchors],
+            "room": spec.room or "none", "place": spec.place or "none"})
     return output.model_validate({"subtasks": subtasks})
 
 

@@ -1,10 +1,15 @@
 """The LLM task planner: decomposition S = G_LLM(N | Θ_plan), verification φ_t = V(s_i, O_t, H_t).
 
-Decomposition. The answer's words are enums made from the instruction itself
-(labels, colours and descriptive words must occur in it; locations only when it
-names them), and "may be done in any order with the previous subtask" is a
-boolean, so groups are well ordered by construction. A subtask that names no
-landmark (label "object" and no colour) is an impossible answer.
+Decomposition. The answer carries every :class:`~maconav.types.LandmarkSpec` field, and
+its words are enums made from the instruction itself: labels (single words, or the
+object categories it names, "swivel chair" from "swivel chair", "tv" from "television"),
+colours, states ("switched-on" → "on"), descriptive words and anchors must occur in it;
+a location, a relation or a kind of place only when the words that name it do ("left",
+"window" for ``by_window``, "between", "door" …). The ``room`` is free text that must
+occur in the instruction. "May be done in any order with the previous subtask" is a
+boolean, so groups are well ordered by construction. A subtask that names no landmark
+(label "object", no colour, no place), a room the instruction does not name, or a
+relation with the wrong number of anchors is an impossible answer.
 
 Verification combines the model with the rule-based planner's consistent-evidence
 rule, which stays a guard against a model that calls a subtask done too early:
@@ -27,7 +32,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -46,10 +51,13 @@ from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
 from maconav.agents.planning import COLOURS, RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
+from maconav.agents.reading import tokens
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
 from maconav.types import (
+    PLACE_KINDS,
+    AnchorSpec,
     LandmarkSpec,
     Plan,
     SceneDescription,
@@ -57,6 +65,7 @@ from maconav.types import (
     Subtask,
     Verification,
 )
+from maconav.vocabulary import STATE_OF_WORD, STATE_WORDS, category_of, category_words
 
 Verb = Literal["go to", "pass through", "find", "enter"]
 #: Words that cannot be a landmark's category: function words and locations.
@@ -67,6 +76,21 @@ _NOT_LABELS = frozenset(
 #: The location enum value and the instruction word that licenses it.
 _LOCATIONS = {"front": "front", "behind": "behind", "left": "left", "right": "right"}
 _MAX_SUBTASKS = 10
+#: Each relation and the instruction words that license it (any one of them).
+_RELATION_WORDS = {
+    "by_window": {"window", "windows"}, "against_wall": {"wall", "walls"},
+    "in_corner": {"corner"}, "by_door": {"door"}, "by_doorway": {"doorway"},
+    "next_to": {"next", "beside", "near", "by", "close", "nearest", "alongside"},
+    "between": {"between"}, "opposite": {"opposite", "across", "facing", "faces"},
+}
+_ANCHORS = {"next_to": 1, "opposite": 1, "between": 2}
+#: Each kind of place and the words that license it (rooms and regions always may be).
+_PLACE_WORDS = {"door": {"door"}, "glass door": {"glass"}, "doorway": {"doorway"}}
+
+
+class AnchorAnswer(Answer):
+    label: str
+    color: str = "none"
 
 
 class SubtaskAnswer(Answer):
@@ -77,6 +101,11 @@ class SubtaskAnswer(Answer):
     location: str
     definite: bool
     words: list[str]
+    state: str = "none"
+    relation: str = "none"
+    anchors: list[AnchorAnswer] = Field(default_factory=list)
+    room: Short = "none"
+    place: str = "none"
 
 
 class PlanAnswer(Answer):
@@ -100,31 +129,93 @@ def instruction_words(instruction: str) -> list[str]:
     return list(dict.fromkeys("grey" if w == "gray" else w for w in words))
 
 
+def categories(instruction: str) -> list[str]:
+    """The object categories an instruction names, as detector labels, in order.
+
+    >>> categories("Walk past the television to the black swivel chairs")
+    ['tv', 'swivel chair']
+    """
+    found: dict[str, None] = {}
+    words = tokens(instruction)
+    i = 0
+    while i < len(words):
+        n = next((n for n in (3, 2, 1) if len(words[i:i + n]) == n
+                  and category_words(" ".join(words[i:i + n])) == " ".join(words[i:i + n])), 0)
+        if n:
+            gram = " ".join(words[i:i + n])
+            found.setdefault(category_of(gram) or gram)
+        i += n or 1
+    return list(found)
+
+
+def _labels(instruction: str) -> list[str]:
+    words = instruction_words(instruction)
+    singles = [w for w in words if w not in _NOT_LABELS and w not in COLOURS]
+    return list(dict.fromkeys(["object", *categories(instruction), *singles]))
+
+
 @lru_cache(maxsize=64)
-def plan_answer_model(words: tuple[str, ...]) -> type[PlanAnswer]:
-    """The decomposition schema for an instruction made of ``words``."""
-    labels = ["object", *(w for w in words if w not in _NOT_LABELS and w not in COLOURS)]
+def plan_answer_model(instruction: str) -> type[PlanAnswer]:
+    """The decomposition schema for ``instruction``."""
+    words = instruction_words(instruction)
+    present = set(words) | {STATE_OF_WORD.get(w, w) for w in tokens(instruction)}
+    labels = _labels(instruction)
     colours = ["none", *(w for w in words if w in COLOURS)]
     locations = ["none", *(loc for loc, word in _LOCATIONS.items() if word in words)]
+    states = ["none", *(s for s in STATE_WORDS if s in present)]
+    relations = ["none", *(r for r, licence in _RELATION_WORDS.items() if licence & present)]
+    places = ["none", "room", "region",
+              *(p for p in PLACE_KINDS if p in _PLACE_WORDS and _PLACE_WORDS[p] & present)]
     descriptive: Any = list[one_of(words)]  # type: ignore[misc]
+    anchor = create_model("AnchorAnswer", __base__=AnchorAnswer,
+                          label=(one_of(labels[1:]), ...), color=(one_of(colours), "none"))
+    anchors: Any = list[anchor]  # type: ignore[valid-type]
     subtask = create_model(
         "SubtaskAnswer", __base__=SubtaskAnswer,
         label=(one_of(labels), Field(description="the landmark's category")),
         color=(one_of(colours), ...),
         location=(one_of(locations), Field(description="relative to the start pose")),
         words=(descriptive, Field(max_length=3)),
+        state=(one_of(states), "none"),
+        relation=(one_of(relations), Field(default="none", description=(
+            "to a window, wall, corner, door or doorway, or to anchor objects"))),
+        anchors=(anchors, Field(default_factory=list, max_length=2,
+                                description="next_to, opposite: one; between: two")),
+        place=(one_of(places), Field(default="none", description=(
+            "set when the target is a place, not an object"))),
     )
     subtasks: Any = list[subtask]  # type: ignore[valid-type]
     return create_model("PlanAnswer", __base__=PlanAnswer,
                         subtasks=(subtasks, Field(min_length=1, max_length=_MAX_SUBTASKS)))
 
 
-def _names_no_landmark(answer: PlanAnswer) -> str | None:
-    empty = [i for i, s in enumerate(answer.subtasks) if s.label == "object" and s.color == "none"]
-    if empty:
-        return (f"subtask {empty[0]} names no landmark: give the label or the colour of what "
-                "the robot must reach")
-    return None
+def _normal(text: str) -> str:
+    return " ".join(tokens(text.replace("'s ", " ")))
+
+
+def _impossible(instruction: str) -> Callable[[PlanAnswer], str | None]:
+    """The check of a decomposition of ``instruction`` (see the module docstring)."""
+    said = f" {_normal(instruction)} "
+
+    def check(answer: PlanAnswer) -> str | None:
+        for i, s in enumerate(answer.subtasks):
+            if s.label == "object" and s.color == "none" and s.place == "none":
+                return (f"subtask {i} names no landmark: give the label or the colour of what "
+                        "the robot must reach, or the place")
+            room = _normal(s.room)
+            if s.room != "none" and (not room or f" {room} " not in said):
+                return (f"subtask {i}: room {s.room!r} is not in the instruction; give the "
+                        "room's name as the instruction writes it, or \"none\"")
+            if len(s.anchors) != _ANCHORS.get(s.relation, 0):
+                return (f"subtask {i}: relation {s.relation!r} takes "
+                        f"{_ANCHORS.get(s.relation, 0)} anchors, not {len(s.anchors)}")
+        return None
+
+    return check
+
+
+def _none(value: str) -> str | None:
+    return None if value in ("none", "") else value
 
 
 def to_plan(instruction: str, answer: PlanAnswer) -> Plan:
@@ -133,10 +224,16 @@ def to_plan(instruction: str, answer: PlanAnswer) -> Plan:
     group = -1
     for i, s in enumerate(answer.subtasks):
         group += not (s.with_previous and i > 0)
-        spec = LandmarkSpec(label=None if s.label == "object" else s.label,
-                            color=None if s.color == "none" else s.color,
-                            location=None if s.location == "none" else s.location,
-                            definite=s.definite, words=list(dict.fromkeys(s.words)))
+        place = _none(s.place)
+        label = None if s.label == "object" else s.label
+        if place is not None:
+            label = "door" if place in ("door", "glass door") else None
+        spec = LandmarkSpec(label=label, color=_none(s.color), location=_none(s.location),
+                            definite=s.definite, words=list(dict.fromkeys(s.words)),
+                            state=_none(s.state), relation=_none(s.relation),
+                            anchors=[AnchorSpec(label=a.label, color=_none(a.color))
+                                     for a in s.anchors],
+                            room=_none(_normal(s.room)), place=place)
         article = "the" if s.definite else "a"
         subtasks.append(Subtask(index=i, text=f"{s.verb} {article} {landmark_text(spec)}",
                                 verb=s.verb, landmark=spec, group=group))
@@ -159,8 +256,8 @@ class LLMPlanner:
         lessons = [f"{e.cause}; instead of {e.a_err}: {e.a_corr}" for e, _ in hints]
         messages = load_prompt("planner_decompose").render(instruction=instruction,
                                                            hints=bullets(lessons))
-        output = plan_answer_model(tuple(instruction_words(instruction)))
-        answer = self.asker.ask(messages, output, _names_no_landmark)
+        output = plan_answer_model(instruction)
+        answer = self.asker.ask(messages, output, _impossible(instruction))
         if answer is None:
             return self.fallback.decompose(instruction, hints)
         return to_plan(instruction, answer)
