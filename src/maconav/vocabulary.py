@@ -1,9 +1,10 @@
 """The words of indoor navigation: object nouns, colours, materials, states, relations,
-doorway words and navigation verbs.
+doorway words, and the gerunds and ordinals the instruction generator writes.
 
 This is the detector's label set and the instruction language's lexicon, shared by
 whoever writes instructions (``maconav.scenes``) and whoever reads them (the rule-based
-planner). It holds words only; no scene, no ground truth. Extending the language means
+planner, which needs no verb list: :mod:`maconav.agents.reading`). It holds words only;
+no scene, no ground truth. Extending the language means
 adding words here: a new object category needs its noun in :data:`NOUNS` and its
 glyph in ``maconav.scenes.objects``.
 
@@ -11,8 +12,6 @@ glyph in ``maconav.scenes.objects``.
 ('TV', 'lab benches')
 >>> category_of("black swivel chair")
 'swivel chair'
->>> VERBS["make your way to"], VERBS["heading into"]
-('go to', 'enter')
 """
 
 from __future__ import annotations
@@ -88,21 +87,7 @@ NEXT_TO_WORDS: tuple[str, ...] = ("next to", "beside")
 #: The three ways into a room: an open gap, a door, a glass door.
 DOOR_KINDS: tuple[str, ...] = ("doorway", "door", "glass door")
 
-#: Verb phrase → canonical verb ("go to", "find", "pass through", "enter").
-VERBS: dict[str, str] = {}
-_VERB_ROWS = {
-    "go to": ("go to", "walk to", "head to", "move to", "navigate to", "proceed to", "get to",
-              "go over to", "walk over to", "head over to", "make your way to", "reach",
-              "approach", "visit", "finish at", "stop at", "end at", "end up at",
-              "stop in front of", "come to a stop at", "stop next to", "wait at"),
-    "find": ("find", "locate", "look for", "search for"),
-    "pass through": ("pass through", "go through", "walk through", "cross", "pass",
-                     "walk down", "go along", "walk along", "go down", "walk past",
-                     "go past", "pass by"),
-    "enter": ("enter", "go into", "walk into", "head into", "step into", "move into",
-              "get into", "go inside"),
-}
-#: Gerunds of the verbs' first words ("start by heading to …").
+#: Gerunds of verbs' first words, for the generator's "start by heading to …".
 GERUNDS: dict[str, str] = {
     "go": "going", "walk": "walking", "head": "heading", "move": "moving",
     "approach": "approaching", "find": "finding", "make": "making", "navigate": "navigating",
@@ -111,11 +96,6 @@ GERUNDS: dict[str, str] = {
     "end": "ending", "come": "coming", "get": "getting", "reach": "reaching",
     "visit": "visiting", "look": "looking", "search": "searching", "wait": "waiting",
 }
-for _canonical, _forms in _VERB_ROWS.items():
-    for _form in _forms:
-        VERBS[_form] = _canonical
-        _first, _, _rest = _form.partition(" ")
-        VERBS[" ".join(w for w in (GERUNDS.get(_first, _first), _rest) if w)] = _canonical
 ORDINALS: tuple[str, ...] = (
     "first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth",
 )

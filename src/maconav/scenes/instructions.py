@@ -29,8 +29,8 @@ from maconav.scenes.refer import ObjectRef, RegionRef, resolve_region, unique_re
 from maconav.vocabulary import GERUNDS, ORDINALS
 
 CIRCULATION = ("corridor", "hallway", "reception", "lobby")
-#: The verbs instructions are written with, by key-point kind (all in the shared lexicon,
-#: :data:`maconav.vocabulary.VERBS`, so the rule-based planner reads them).
+#: The verbs instructions are written with, by key-point kind (the rule-based planner
+#: reads any verb: :mod:`maconav.agents.reading`).
 OBJECT_VERBS = (
     "go to", "walk to", "head to", "move to", "approach", "find", "make your way to",
     "go over to", "navigate to", "proceed to", "walk over to", "head over to", "locate",
