@@ -15,11 +15,13 @@ how they relate:
   "…, then to the sink"). The verb phrase is only read for what kind of move it is:
   into a place ("into", "enter", "inside") is ``enter``; through, past, along, down or
   across it is ``pass through``; "find", "locate", "look", "search", "seek" is
-  ``find``; anything else is ``go to``. A clause with no verb phrase repeats the
-  previous clause's verb.
+  ``find`` (the last of these three kinds wins); anything else is ``go to``. A clause
+  with no verb phrase repeats the previous clause's verb.
 
-A pronoun stands for the previous clause's landmark, unless it sits in a subordinate
-phrase ("once you are there", "when you have found it", "from there"). How clauses join
+A pronoun stands for the previous clause's landmark ("them" after "between": the last
+two), unless it sits in a subordinate phrase ("once you are there", "when you have
+found it", "from there") or is a subject ("it is by the wall"); a negated mention
+("don't go to the sofa") is no target either. How clauses join
 follows BabyAI's grammar: a plain "and" joins clauses that may be done in any order,
 "A after you B" / "A before you B" reorder, and any other separator (a comma, a full
 stop, "then", "finally", …) orders them.
@@ -46,7 +48,9 @@ from maconav.vocabulary import (
     COLOUR_SYNONYMS,
     COLOURS,
     MATERIALS,
+    ORDINALS,
     STATE_OF_WORD,
+    STATE_WORDS,
     category_words,
 )
 
@@ -85,6 +89,8 @@ _ROOM_LINKS = frozenset({"in", "inside", "of", "in the middle of"})
 #: Words that make a pronoun after them no target: "once you are there", "from there".
 _SUBORDINATE = frozenset("once when whenever after before until till from if while as "
                          "having since".split())
+_NEGATIONS = frozenset({"don't", "dont", "not", "never", "avoid", "without"})
+_ORDINALS = frozenset(ORDINALS)
 _SEQUENCE = frozenset("then after afterwards finally lastly next before followed last "
                       "later subsequently".split())
 #: Words that never belong to a noun phrase: they end one.
@@ -159,6 +165,24 @@ def _classify(words: list[str]) -> Kind:
     return "unknown"
 
 
+def _in_phrase(word: str) -> bool:
+    return word not in _PUNCTUATION and word not in _STOPS and word not in _DETERMINERS
+
+
+def _relative_state(words: list[str]) -> tuple[str, int] | None:
+    """(state, words read) of "that is switched on", "which is open" …, or None."""
+    if words[:1] not in (["that"], ["which"]) or words[1:2] not in (["is"], ["are"]):
+        return None
+    rest = words[2:]
+    if rest[:1] in (["switched"], ["turned"]) and rest[1:2] in (["on"], ["off"]):
+        return rest[1], 4
+    if rest[:1] and rest[0] in STATE_WORDS and rest[0] not in ("on", "off"):
+        return rest[0], 3
+    if rest[:1] and rest[0] in STATE_OF_WORD:
+        return STATE_OF_WORD[rest[0]], 3
+    return None
+
+
 def mentions(words: list[str]) -> list[Mention]:
     """Every mention in ``words`` (see the module docstring), in order."""
     found: list[Mention] = []
@@ -173,7 +197,8 @@ def mentions(words: list[str]) -> list[Mention]:
             continue
         word = words[i]
         if word in _PRONOUNS:
-            found.append(Mention("pronoun", i, i + 1, [word]))
+            if words[i + 1:i + 2] not in (["is"], ["are"], ["was"]):  # "it is by the wall"
+                found.append(Mention("pronoun", i, i + 1, [word]))
             i += 1
             continue
         if word in _DETERMINERS:
@@ -181,10 +206,15 @@ def mentions(words: list[str]) -> list[Mention]:
             while k + 1 < len(words) and words[k + 1] in _DETERMINERS:
                 k += 1
             j = k + 1
-            while j < len(words) and words[j] not in _PUNCTUATION and words[j] not in _STOPS \
-                    and words[j] not in _DETERMINERS:
+            if words[j:j + 1] and words[j] in _ORDINALS and j + 1 < len(words) \
+                    and _in_phrase(words[j + 1]):
+                j += 1  # "the second chair"
+            while j < len(words) and _in_phrase(words[j]):
                 j += 1
             run = words[k + 1:j]
+            state = _relative_state(words[j:])
+            if state is not None and run:  # "the microwave that is switched on"
+                run, j = [STATE_WORDS[state[0]], *run], j + state[1]
             if run:
                 found.append(Mention(_classify(run), i, j, run, words[k]))
                 i = j
@@ -194,7 +224,8 @@ def mentions(words: list[str]) -> list[Mention]:
 
 
 def verb_class(words: list[str]) -> str | None:
-    """The kind of move a verb phrase names (the last word that tells), or None."""
+    """The kind of move a verb phrase names, or None: the last word of entering, passing
+    or finding, else "go to" if a word says so ("look around for" is ``find``)."""
     verb = None
     for word in words:
         if word in _ENTER and (word != "in" or word == words[-1]):
@@ -203,7 +234,7 @@ def verb_class(words: list[str]) -> str | None:
             verb = "pass through"
         elif word in _FIND:
             verb = "find"
-        elif word in _GO:
+        elif word in _GO and verb is None:
             verb = "go to"
     return verb
 
@@ -266,30 +297,33 @@ def read_clauses(instruction: str) -> list[Clause]:
     words = tokens(instruction)
     drafts: list[_Draft] = []
     cursor = 0
-    carried: list[str] = []  # separators of a skipped subordinate phrase
+    carried: list[str] = []  # separators of a skipped mention's phrase
+    skipped: _Draft | None = None  # a mention that is no target, and its modifiers
     for m in mentions(words):
         gap = words[cursor:m.start]
-        draft = drafts[-1] if drafts else None
-        if draft is not None and not carried and _link(draft, gap, m):
+        draft = skipped or (drafts[-1] if drafts else None)
+        if draft is not None and _link(draft, gap, m):
             draft.links.append((link_words(gap), m))
             cursor = m.end
             continue
+        draft = drafts[-1] if drafts else None
         gap = carried + gap
         verb = verb_class(gap)
-        if m.kind == "pronoun":
-            if draft is None or not gap or _SUBORDINATE & set(gap):
-                carried = [w for w in gap if w in _PUNCTUATION or w in _SEQUENCE]
-                cursor = m.end
-                continue
-        elif m.kind == "unknown" and (verb not in ("enter", "pass through")
-                                      or not set(gap) - _STOPS - _PUNCTUATION):
+        if _NEGATIONS & set(gap) or (m.kind == "pronoun" and (
+                draft is None or not gap or _SUBORDINATE & set(gap))):
+            carried = [w for w in gap if w in _PUNCTUATION or w in _SEQUENCE]
+            cursor = m.end  # "don't go to the sofa", "once you are there": no target
+            skipped = _Draft(m, verb or "go to", "then", gap)
+            continue
+        if m.kind == "unknown" and (verb not in ("enter", "pass through")
+                                    or not set(gap) - _STOPS - _PUNCTUATION):
             continue  # an unknown noun is a place only after a verb of entering or passing
-        elif m.kind in ("fixture", "location"):
+        if m.kind in ("fixture", "location"):
             continue
         previous = draft.verb if draft is not None else "go to"
         drafts.append(_Draft(m, verb or previous, "first" if draft is None else _join(gap),
                              gap))
-        carried = []
+        carried, skipped = [], None
         cursor = m.end
     clauses: list[Clause] = []
     for draft in drafts:
