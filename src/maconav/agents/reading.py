@@ -31,6 +31,12 @@ other words; an unknown noun ("a stop", "your tour", "the counter") is no landma
 except as the room of a landmark ("the couch in the den") or as the place a place verb
 names ("go into the pantry").
 
+No parser is needed, and none is used: a clause needs its landmark, which the lexicon
+finds, not its verb. (spaCy 3.8's ``en_core_web_sm`` was tried: it tags imperative verbs
+it has not seen as nouns, "Pop into the bathroom", "… and finish at the microwave",
+which are the verbs this reader must not depend on, and it costs a model load per
+worker.)
+
 >>> [(c.verb, c.spec.phrase()) for c in read_clauses(
 ...     "swing by the grey sofa, then to the TV opposite it, and wait in the kitchen")]
 [('go to', 'grey sofa'), ('go to', 'tv opposite the grey sofa'), ('enter', 'kitchen')]
@@ -89,6 +95,8 @@ _ROOM_LINKS = frozenset({"in", "inside", "of", "in the middle of"})
 #: Words that make a pronoun after them no target: "once you are there", "from there".
 _SUBORDINATE = frozenset("once when whenever after before until till from if while as "
                          "having since".split())
+_LEADING = frozenset("and then first second third fourth fifth sixth firstly secondly "
+                     "thirdly fourthly finally lastly next afterwards now please also".split())
 _NEGATIONS = frozenset({"don't", "dont", "not", "never", "avoid", "without"})
 _ORDINALS = frozenset(ORDINALS)
 _SEQUENCE = frozenset("then after afterwards finally lastly next before followed last "
@@ -331,11 +339,19 @@ def read_clauses(instruction: str) -> list[Clause]:
         if spec is None:
             continue
         end = draft.links[-1][1].end if draft.links else draft.head.end
-        start = next((i for i in range(draft.head.start, -1, -1)
-                      if i == 0 or words[i - 1] in _PUNCTUATION), draft.head.start)
-        text = " ".join(w for w in words[start:end] if w not in _PUNCTUATION)
+        text = " ".join([*_verb_phrase(draft.verb_words), *words[draft.head.start:end]])
         clauses.append(Clause(draft.verb, spec, draft.join, text))
     return clauses
+
+
+def _verb_phrase(gap: list[str]) -> list[str]:
+    """The words of a gap that say what to do: after its last punctuation mark, without
+    the sequence words before them ("and then", "after that", "firstly")."""
+    start = max((i + 1 for i, w in enumerate(gap) if w in _PUNCTUATION), default=0)
+    words = gap[start:]
+    while words and (words[0] in _LEADING or words[:2] == ["after", "that"]):
+        words = words[2:] if words[:2] == ["after", "that"] else words[1:]
+    return words
 
 
 def read_landmark(phrase: str, verb: str = "go to") -> LandmarkSpec | None:
