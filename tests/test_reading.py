@@ -38,6 +38,17 @@ def phrases(text: str) -> list[tuple[int, str, str]]:
     # room-qualified doors and a glass door "of" a room
     ("Leave by the bedroom's door, then the glass door of the lab.",
      [(0, "go to", "door into the bedroom"), (1, "go to", "glass door into the lab")]),
+    # a relative clause after a comma, a participle, parts of a room, a start point
+    ("From the corridor, walk over to the printer, which is by the door, then the fume "
+     "hood located against the wall, then the lab bench on the left side of the lab, then "
+     "the table in the middle of the room.",
+     [(0, "go to", "printer by the door"), (1, "go to", "fume hood against the wall"),
+      (2, "go to", "lab bench in the lab"), (3, "go to", "table")]),
+    # a window as the second anchor of "between", a room's corner
+    ("Go to the black chair between the desk and the window, then the bin in the "
+     "kitchen's corner.",
+     [(0, "go to", "black chair between the desk and the window"),
+      (1, "go to", "bin in the corner of the kitchen")]),
 ])
 def test_clauses(text: str, expected: list[tuple[int, str, str]]) -> None:
     assert phrases(text) == expected
@@ -52,7 +63,7 @@ def test_an_unknown_noun_is_no_landmark_unless_a_place_verb_names_it() -> None:
 def test_mentions_and_verb_classes() -> None:
     words = tokens("Swing by the grey sofa's left side, then the kitchen door on your left.")
     assert [(m.kind, m.words) for m in mentions(words)] == [
-        ("unknown", ["grey", "sofa's", "left", "side"]), ("door", ["kitchen", "door"]),
+        ("position", ["grey", "sofa's", "left", "side"]), ("door", ["kitchen", "door"]),
         ("location", ["left"])]
     assert verb_class(["go", "straight", "through"]) == "pass through"
     assert verb_class(["pop", "into"]) == "enter"

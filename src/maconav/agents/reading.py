@@ -60,7 +60,8 @@ from maconav.vocabulary import (
     category_words,
 )
 
-Kind = Literal["object", "door", "place", "fixture", "pronoun", "location", "unknown"]
+Kind = Literal["object", "door", "place", "fixture", "position", "pronoun", "location",
+               "unknown"]
 Join = Literal["first", "and", "then", "after", "before"]
 
 _TOKEN = re.compile(r"[a-z0-9]+(?:['’-][a-z0-9]+)*|[,;:.?!]")
@@ -76,6 +77,9 @@ PLACE_HEADS = frozenset(
 #: Walls, windows and corners: what anchor-free relations are anchored on.
 _FIXTURES = {"window": "by_window", "windows": "by_window", "wall": "against_wall",
              "walls": "against_wall", "corner": "in_corner"}
+#: Parts of a room or a thing: no landmark, no room ("the middle of the room").
+_POSITIONS = frozenset("middle centre center back front end side left right top bottom edge "
+                       "far entrance".split())
 #: BabyAI's locations, relative to the start pose.
 _LOCATIONS = {("on", "your", "left"): "left", ("on", "your", "right"): "right",
               ("in", "front", "of", "you"): "front", ("behind", "you"): "behind"}
@@ -108,11 +112,12 @@ _STOPS = frozenset(
     "via and or but then first second third fourth fifth sixth firstly secondly thirdly "
     "fourthly finally lastly afterwards next there here now again please it them you "
     "yourself is are was be that which who where so until till once when while before after "
-    "facing alongside beneath below above straight nearest closest".split())
+    "facing alongside beneath below above straight nearest closest located placed "
+    "positioned situated standing sitting lying".split())
 #: A relative clause on a landmark: "the bike that faces the mirror", "which is by …".
 _RELATIVE = frozenset({"that", "which", "where"})
 _RELATIVE_VERBS = frozenset("is are stands sits lies stand sit lie located placed standing "
-                            "sitting".split())
+                            "sitting positioned situated lying set found".split())
 _ENTER = frozenset({"enter", "entering", "into", "inside", "in"})
 _PASS = frozenset({"through", "past", "along", "down", "across", "cross", "crossing", "pass",
                    "passing", "via", "traverse"})
@@ -170,6 +175,8 @@ def _classify(words: list[str]) -> Kind:
         return "fixture"
     if words[-1] in PLACE_HEADS:
         return "place"
+    if words[-1] in _POSITIONS:
+        return "position"
     return "unknown"
 
 
@@ -260,8 +267,10 @@ def _join(gap: list[str]) -> Join:
 def link_words(gap: list[str]) -> str:
     """The preposition a gap links with; a relative clause is read for its preposition
     ("that is next to" → "next to", "which faces" → "opposite")."""
-    if gap and gap[0] in _RELATIVE:
-        rest = [w for w in gap[1:] if w not in _RELATIVE_VERBS]
+    if gap[:1] == [","] and gap[1:2] and gap[1] in _RELATIVE:  # ", which is by the door"
+        gap = gap[1:]
+    if gap and (gap[0] in _RELATIVE or gap[0] in _RELATIVE_VERBS):  # "located against"
+        rest = [w for w in gap if w not in _RELATIVE and w not in _RELATIVE_VERBS]
         if rest in (["faces"], ["face"], ["facing"]):
             return "opposite"
         return " ".join(rest)
@@ -270,9 +279,9 @@ def link_words(gap: list[str]) -> str:
 
 def _link(draft: _Draft, gap: list[str], m: Mention) -> bool:
     """Is ``m``, after ``gap``, a modifier of the landmark ``draft`` is about?"""
-    if any(w in _PUNCTUATION for w in gap):
-        return False
     words = link_words(gap)
+    if any(w in _PUNCTUATION for w in words.split()):
+        return False
     head = draft.head.kind
     if m.kind == "location":
         return not gap and head in ("object", "door", "pronoun")
@@ -291,9 +300,11 @@ def _link(draft: _Draft, gap: list[str], m: Mention) -> bool:
             {"between", "by", "along", "of", "behind", "near", "next to", "beside"})
     if m.kind == "fixture":
         return words in _NEAR or (words == "of" and m.words[-1] == "corner")
+    if m.kind == "position":
+        return words in _NEAR or words in _OTHER_LINKS or words in ("to", "towards")
     if m.kind in ("place", "unknown"):
         return words in _ROOM_LINKS or (words == "of" and bool(draft.links)
-                                        and draft.links[-1][1].kind == "fixture")
+                                        and draft.links[-1][1].kind in ("fixture", "position"))
     if m.kind == "door":
         return words in _NEAR
     return words in _NEXT_TO or words in _OPPOSITE or words == "between" \
@@ -317,16 +328,17 @@ def read_clauses(instruction: str) -> list[Clause]:
         draft = drafts[-1] if drafts else None
         gap = carried + gap
         verb = verb_class(gap)
-        if _NEGATIONS & set(gap) or (m.kind == "pronoun" and (
-                draft is None or not gap or _SUBORDINATE & set(gap))):
+        pronoun_aside = m.kind == "pronoun" and (draft is None or not gap
+                                                 or bool(_SUBORDINATE & set(gap)))
+        if pronoun_aside or _NEGATIONS & set(gap) or _verb_phrase(gap) == ["from"]:
             carried = [w for w in gap if w in _PUNCTUATION or w in _SEQUENCE]
-            cursor = m.end  # "don't go to the sofa", "once you are there": no target
+            cursor = m.end  # "once you are there", "don't go to …", "from the hall, …"
             skipped = _Draft(m, verb or "go to", "then", gap)
             continue
         if m.kind == "unknown" and (verb not in ("enter", "pass through")
                                     or not set(gap) - _STOPS - _PUNCTUATION):
             continue  # an unknown noun is a place only after a verb of entering or passing
-        if m.kind in ("fixture", "location"):
+        if m.kind in ("fixture", "location", "position"):
             continue
         previous = draft.verb if draft is not None else "go to"
         drafts.append(_Draft(m, verb or previous, "first" if draft is None else _join(gap),
@@ -382,6 +394,8 @@ def _anchors(m: Mention, earlier: list[LandmarkSpec]) -> list[AnchorSpec]:
         objects = [AnchorSpec(label=e.label, color=e.color) for e in earlier
                    if e.label is not None and e.place is None]
         return objects[-2:] if m.words == ["them"] and len(objects) >= 2 else objects[-1:]
+    if m.kind in ("fixture", "door") and m.words[-1] in ("window", "door"):
+        return [AnchorSpec(label=m.words[-1])]  # "between the desk and the window"
     if m.kind != "object":
         return []
     try:
@@ -421,19 +435,22 @@ def _modify(spec: LandmarkSpec, links: list[tuple[str, Mention]],
     for link, m in links:
         if m.kind == "location":
             spec.location = m.words[0]
-        elif m.kind == "fixture":
-            spec.relation = _FIXTURES[m.words[-1]]
-            spec.anchors = []
-        elif m.kind == "door":
-            spec.relation = "by_doorway" if m.words[-1] == "doorway" else "by_door"
-            spec.anchors = []
-        elif m.kind in ("place", "unknown"):
-            spec.room = " ".join(w.removesuffix("'s") for w in m.words)
         elif link == "between" or (link == "and" and between):
             between += _anchors(m, earlier)
             if len(between) == 2:
                 spec.relation, spec.anchors = "between", between
                 between = []
+        elif m.kind == "fixture":
+            spec.relation = _FIXTURES[m.words[-1]]
+            spec.anchors = []
+            owner = [w.removesuffix("'s") for w in m.words[:-1] if w.endswith("'s")]
+            if owner:  # "in the kitchen's corner"
+                spec.room = " ".join(owner)
+        elif m.kind == "door":
+            spec.relation = "by_doorway" if m.words[-1] == "doorway" else "by_door"
+            spec.anchors = []
+        elif m.kind in ("place", "unknown") and m.words != ["room"]:  # not "the room"
+            spec.room = " ".join(w.removesuffix("'s") for w in m.words)
         elif link in _NEXT_TO or link in _OPPOSITE:
             anchors = _anchors(m, earlier)[:1]
             if anchors:
