@@ -51,6 +51,16 @@ def test_the_schema_offers_only_what_the_instruction_names() -> None:
         "SubtaskAnswer"]["required"])
 
 
+def test_fields_the_instruction_cannot_fill_stay_out_of_the_schema() -> None:
+    model = plan_answer_model("go to the red ball, then go to a key")
+    item = strict_schema(model)["$defs"]["SubtaskAnswer"]["properties"]
+    assert not {"state", "relation", "anchors", "room", "place"} & set(item)
+    answer = model.model_validate({"subtasks": [subtask("ball", color="red")]})
+    assert answer.subtasks[0].relation == "none" and answer.subtasks[0].anchors == []
+    with pytest.raises(ValueError):
+        model.model_validate({"subtasks": [subtask("ball", relation="by_window")]})
+
+
 def test_every_field_reaches_the_plan(ledger: CallLedger) -> None:
     answer = reply(subtasks=[
         subtask("object", place="door", room="kitchen", verb="pass through"),

@@ -6,7 +6,9 @@ object categories it names, "swivel chair" from "swivel chair", "tv" from "telev
 colours, states ("switched-on" → "on"), descriptive words and anchors must occur in it;
 a location, a relation or a kind of place only when the words that name it do ("left",
 "window" for ``by_window``, "between", "door" …). The ``room`` is free text that must
-occur in the instruction. "May be done in any order with the previous subtask" is a
+occur in the instruction. A field the instruction gives nothing to fill (no state word,
+no relation word, no room or door word) stays out of the schema, so BabyAI's prompts do
+not grow. "May be done in any order with the previous subtask" is a
 boolean, so groups are well ordered by construction. A subtask that names no landmark
 (label "object", no colour, no place), a room the instruction does not name, or a
 relation with the wrong number of anchors is an impossible answer.
@@ -37,6 +39,7 @@ from functools import lru_cache
 from typing import Any, Literal
 
 from pydantic import Field, create_model
+from pydantic.json_schema import SkipJsonSchema
 
 from maconav.agents.llm.asking import Asker
 from maconav.agents.llm.prompts import (
@@ -51,7 +54,7 @@ from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
 from maconav.agents.planning import COLOURS, RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
-from maconav.agents.reading import tokens
+from maconav.agents.reading import PLACE_HEADS, tokens
 from maconav.llm.accounting import CallLedger
 from maconav.llm.backend import LLMBackend
 from maconav.llm.types import Decoding, Message
@@ -84,8 +87,10 @@ _RELATION_WORDS = {
     "between": {"between"}, "opposite": {"opposite", "across", "facing", "faces"},
 }
 _ANCHORS = {"next_to": 1, "opposite": 1, "between": 2}
-#: Each kind of place and the words that license it (rooms and regions always may be).
+#: Each kind of place and the words that license it.
 _PLACE_WORDS = {"door": {"door"}, "glass door": {"glass"}, "doorway": {"doorway"}}
+#: Words that license a room (or region): its name, or a word that puts a thing in one.
+_ROOM_WORDS = PLACE_HEADS | {"in", "into", "inside", "enter", "through", "of"}
 
 
 class AnchorAnswer(Answer):
@@ -164,25 +169,32 @@ def plan_answer_model(instruction: str) -> type[PlanAnswer]:
     locations = ["none", *(loc for loc, word in _LOCATIONS.items() if word in words)]
     states = ["none", *(s for s in STATE_WORDS if s in present)]
     relations = ["none", *(r for r, licence in _RELATION_WORDS.items() if licence & present)]
-    places = ["none", "room", "region",
+    places = ["none", *(["room", "region"] if present & _ROOM_WORDS else []),
               *(p for p in PLACE_KINDS if p in _PLACE_WORDS and _PLACE_WORDS[p] & present)]
     descriptive: Any = list[one_of(words)]  # type: ignore[misc]
     anchor = create_model("AnchorAnswer", __base__=AnchorAnswer,
                           label=(one_of(labels[1:]), ...), color=(one_of(colours), "none"))
     anchors: Any = list[anchor]  # type: ignore[valid-type]
+    # a field the instruction gives nothing to fill stays out of the schema (small prompts)
+    fields: dict[str, Any] = {
+        "state": (one_of(states), "none"), "relation": (one_of(relations), "none"),
+        "anchors": (anchors, Field(default_factory=list, max_length=2)),
+        "room": (Short, "none"), "place": (one_of(places), "none")}
+    unused = {"state": len(states) == 1, "relation": len(relations) == 1,
+              "anchors": not set(relations) & set(_ANCHORS), "room": len(places) == 1,
+              "place": len(places) == 1}
+    hidden: Any = SkipJsonSchema[Literal["none"]]  # type: ignore[misc]
+    no_anchors: Any = SkipJsonSchema[list[AnchorAnswer]]  # type: ignore[misc]
+    for name in [n for n, skip in unused.items() if skip]:
+        fields[name] = (hidden, "none") if name != "anchors" else \
+            (no_anchors, Field(default_factory=list, max_length=0))
     subtask = create_model(
         "SubtaskAnswer", __base__=SubtaskAnswer,
         label=(one_of(labels), Field(description="the landmark's category")),
         color=(one_of(colours), ...),
         location=(one_of(locations), Field(description="relative to the start pose")),
         words=(descriptive, Field(max_length=3)),
-        state=(one_of(states), "none"),
-        relation=(one_of(relations), Field(default="none", description=(
-            "to a window, wall, corner, door or doorway, or to anchor objects"))),
-        anchors=(anchors, Field(default_factory=list, max_length=2,
-                                description="next_to, opposite: one; between: two")),
-        place=(one_of(places), Field(default="none", description=(
-            "set when the target is a place, not an object"))),
+        **fields,
     )
     subtasks: Any = list[subtask]  # type: ignore[valid-type]
     return create_model("PlanAnswer", __base__=PlanAnswer,
