@@ -58,6 +58,9 @@ def test_an_unknown_noun_is_no_landmark_unless_a_place_verb_names_it() -> None:
     assert phrases("Make a stop at the fridge.") == [(0, "go to", "fridge")]
     assert phrases("Continue into the pantry.") == [(0, "enter", "pantry")]
     assert phrases("Go to the fridge, in that order.") == [(0, "go to", "fridge")]
+    # a noun outside the lexicon, with nothing after it, is an object named by that noun
+    assert phrases("go to the blue box, then go to the green plant") == [
+        (0, "go to", "blue box"), (1, "go to", "green plant")]
 
 
 def test_mentions_and_verb_classes() -> None:

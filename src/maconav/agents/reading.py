@@ -27,9 +27,12 @@ follows BabyAI's grammar: a plain "and" joins clauses that may be done in any or
 stop, "then", "finally", …) orders them.
 
 Words before a mention that are not a determiner ("the big comfy sofa") are kept as
-other words; an unknown noun ("a stop", "your tour", "the counter") is no landmark,
-except as the room of a landmark ("the couch in the den") or as the place a place verb
-names ("go into the pantry").
+other words. An unknown noun is part of the verb phrase when a known landmark follows
+in its clause ("make a stop at the fridge", "end your tour at the bin"), no landmark
+without a verb before it ("at the end, …"), the room of a landmark after "in" ("the
+couch in the den"), the place a verb of entering or passing names ("go into the
+pantry"), and otherwise an object named by its last word, as BabyAI reads it ("go to
+the green plant").
 
 No parser is needed, and none is used: a clause needs its landmark, which the lexicon
 finds, not its verb. (spaCy 3.8's ``en_core_web_sm`` was tried: it tags imperative verbs
@@ -318,7 +321,8 @@ def read_clauses(instruction: str) -> list[Clause]:
     cursor = 0
     carried: list[str] = []  # separators of a skipped mention's phrase
     skipped: _Draft | None = None  # a mention that is no target, and its modifiers
-    for m in mentions(words):
+    found = mentions(words)
+    for n, m in enumerate(found):
         gap = words[cursor:m.start]
         draft = skipped or (drafts[-1] if drafts else None)
         if draft is not None and _link(draft, gap, m):
@@ -335,9 +339,13 @@ def read_clauses(instruction: str) -> list[Clause]:
             cursor = m.end  # "once you are there", "don't go to …", "from the hall, …"
             skipped = _Draft(m, verb or "go to", "then", gap)
             continue
-        if m.kind == "unknown" and (verb not in ("enter", "pass through")
-                                    or not set(gap) - _STOPS - _PUNCTUATION):
-            continue  # an unknown noun is a place only after a verb of entering or passing
+        if m.kind == "unknown":
+            if not set(gap) - _STOPS - _PUNCTUATION:
+                continue  # no verb before it: "at the end", "in that order"
+            if verb not in ("enter", "pass through"):
+                if _landmark_follows(words, found[n + 1:], m.end):
+                    continue  # part of the verb phrase: "make a stop at the fridge"
+                m = Mention("object", m.start, m.end, m.words, m.determiner)  # "the plant"
         if m.kind in ("fixture", "location", "position"):
             continue
         previous = draft.verb if draft is not None else "go to"
@@ -354,6 +362,17 @@ def read_clauses(instruction: str) -> list[Clause]:
         text = " ".join([*_verb_phrase(draft.verb_words), *words[draft.head.start:end]])
         clauses.append(Clause(draft.verb, spec, draft.join, text))
     return clauses
+
+
+def _landmark_follows(words: list[str], later: list[Mention], end: int) -> bool:
+    """Is a known landmark named after ``end`` before the clause ends?"""
+    for m in later:
+        if any(w in _PUNCTUATION or w in _SEQUENCE or w == "and" for w in words[end:m.start]):
+            return False
+        if m.kind in ("object", "door", "place", "pronoun"):
+            return True
+        end = m.end
+    return False
 
 
 def _verb_phrase(gap: list[str]) -> list[str]:
