@@ -61,6 +61,7 @@ def test_an_unknown_noun_is_no_landmark_unless_a_place_verb_names_it() -> None:
     # a noun outside the lexicon, with nothing after it, is an object named by that noun
     assert phrases("go to the blue box, then go to the green plant") == [
         (0, "go to", "blue box"), (1, "go to", "green plant")]
+    assert read_clauses("dance a little, take a seat") == []
 
 
 def test_mentions_and_verb_classes() -> None:

@@ -31,8 +31,8 @@ other words. An unknown noun is part of the verb phrase when a known landmark fo
 in its clause ("make a stop at the fridge", "end your tour at the bin"), no landmark
 without a verb before it ("at the end, …"), the room of a landmark after "in" ("the
 couch in the den"), the place a verb of entering or passing names ("go into the
-pantry"), and otherwise an object named by its last word, as BabyAI reads it ("go to
-the green plant").
+pantry"), and otherwise, after a word of moving or finding, an object named by its last
+word, as BabyAI reads it ("go to the green plant"; not "dance a little").
 
 No parser is needed, and none is used: a clause needs its landmark, which the lexicon
 finds, not its verb. (spaCy 3.8's ``en_core_web_sm`` was tried: it tags imperative verbs
@@ -343,8 +343,8 @@ def read_clauses(instruction: str) -> list[Clause]:
             if not set(gap) - _STOPS - _PUNCTUATION:
                 continue  # no verb before it: "at the end", "in that order"
             if verb not in ("enter", "pass through"):
-                if _landmark_follows(words, found[n + 1:], m.end):
-                    continue  # part of the verb phrase: "make a stop at the fridge"
+                if verb is None or _landmark_follows(words, found[n + 1:], m.end):
+                    continue  # "dance a little"; "make a stop at the fridge"
                 m = Mention("object", m.start, m.end, m.words, m.determiner)  # "the plant"
         if m.kind in ("fixture", "location", "position"):
             continue
