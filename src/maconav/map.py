@@ -7,6 +7,12 @@ G_t = {p_0..p_t} ∪ V_t; the topological map is an undirected graph over the ve
 kept as an adjacency dictionary Adj[v] = [...], with blocked edges remembered so that
 later observations do not re-open them. Landmark sightings are stored on vertices.
 
+For planners that search the map every step, two tables are kept up to date as the map
+grows rather than recomputed: each vertex's registered lattice neighbour per heading
+(:meth:`GeoTopoMap.ahead`) and the vertex a MoveForward reaches per heading
+(:meth:`GeoTopoMap.forward_table`); the frontier set is re-evaluated only around the
+vertices that changed.
+
 The paper's worked example (pose (2, 1, 90°), δ = 1):
 
 >>> import math
@@ -27,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from enum import Enum
 from typing import TYPE_CHECKING, Any
 
@@ -37,6 +43,7 @@ if TYPE_CHECKING:
     import networkx
 
 _OFFSETS: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
+_NONE4: tuple[None, None, None, None] = (None, None, None, None)
 
 
 class CellStatus(str, Enum):
@@ -120,12 +127,23 @@ class GeoTopoMap:
         self._traversed: set[int] = set()
         self._landmarks: dict[tuple[int, str, str | None], LandmarkSighting] = {}
         self._by_vertex: dict[int, set[tuple[int, str, str | None]]] = {}
+        # per vertex and heading index: the registered lattice neighbour, and the
+        # neighbour across an edge (what a MoveForward reaches)
+        self._nbr: list[list[int | None]] = []
+        self._fwd: list[list[int | None]] = []
+        self._frontier: set[int] = set()
+        self._frontier_list: list[int] | None = []
+        self._dirty: set[int] = set()
+        self._snapped: dict[tuple[float, float], tuple[int, int]] = {}  # snap() memo
 
     # ------------------------------------------------------------------ geometry
 
     def snap(self, x: float, y: float) -> tuple[int, int]:
         """Lattice indices of the point nearest (x, y); halves round up (towards +inf)."""
-        return snap(x, y, self.step)
+        ij = self._snapped.get((x, y))
+        if ij is None:
+            ij = self._snapped[(x, y)] = snap(x, y, self.step)
+        return ij
 
     def vertex_at(self, x: float, y: float) -> int:
         """Id of the lattice point nearest (x, y), registering it as UNKNOWN if new."""
@@ -134,6 +152,22 @@ class GeoTopoMap:
     def find_vertex(self, x: float, y: float) -> int | None:
         """Id of the lattice point nearest (x, y), or None if it was never registered."""
         return self._ids.get(self.snap(x, y))
+
+    def vertex_of(self, i: int, j: int) -> int | None:
+        """Id of the lattice point with indices (i, j), or None if it was never registered."""
+        return self._ids.get((i, j))
+
+    def ahead(self, v: int, heading: int) -> int | None:
+        """The registered lattice neighbour of ``v`` one step along heading index
+        ``heading`` (0 = +x, 1 = +y, 2 = −x, 3 = −y), whether or not an edge joins them."""
+        self.lattice(v)
+        return self._nbr[v][heading]
+
+    def forward_table(self) -> Sequence[Sequence[int | None]]:
+        """Per vertex, per heading index: the vertex across an edge in that direction
+        (where a MoveForward goes), or None. A live view kept up to date as the map
+        changes; do not modify it."""
+        return self._fwd
 
     def position(self, v: int) -> tuple[float, float]:
         """Metric position of vertex ``v``."""
@@ -190,9 +224,10 @@ class GeoTopoMap:
         v = self.vertex_at(x, y)
         if status is CellStatus.OCCUPIED:
             if v not in self._traversed:
-                self._status[v] = status
-                for u in self._adj.pop(v, set()):
-                    self._adj[u].discard(v)
+                self._set_status(v, status)
+                for u in sorted(self._adj.get(v, ())):
+                    self._unlink(v, u)
+                self._adj.pop(v, None)
         elif status is CellStatus.UNKNOWN:
             raise ValueError("an observation cannot report UNKNOWN")
         else:
@@ -212,15 +247,15 @@ class GeoTopoMap:
         """Add the undirected edge a–b (lifting any block on it)."""
         self._check_pair(a, b)
         self._blocked.discard(_edge(a, b))
-        self._adj.setdefault(a, set()).add(b)
-        self._adj.setdefault(b, set()).add(a)
+        self._link(a, b)
+        self._dirty.update((a, b))
 
     def block(self, a: int, b: int) -> None:
         """Remove the edge a–b and remember it as blocked against later observations."""
         self._check_pair(a, b)
         self._blocked.add(_edge(a, b))
-        self._adj.get(a, set()).discard(b)
-        self._adj.get(b, set()).discard(a)
+        self._unlink(a, b)
+        self._dirty.update((a, b))
 
     def is_blocked(self, a: int, b: int) -> bool:
         """Whether the edge a–b has been blocked (and not traversed since)."""
@@ -272,18 +307,17 @@ class GeoTopoMap:
     def frontiers(self) -> list[int]:
         """FREE / PASSABLE vertices next to an unregistered or UNKNOWN lattice point whose
         edge is not blocked (a closed door with an unknown far side counts), sorted."""
-        out = []
-        for v, (i, j) in enumerate(self._lattice):
-            if self._status[v] not in _OPEN:
-                continue
-            for di, dj in _OFFSETS:
-                u = self._ids.get((i + di, j + dj))
-                if u is None or (
-                    self._status[u] is CellStatus.UNKNOWN and _edge(u, v) not in self._blocked
-                ):
-                    out.append(v)
-                    break
-        return out
+        if self._dirty:
+            for v in self._dirty:
+                if self._is_frontier(v):
+                    self._frontier.add(v)
+                else:
+                    self._frontier.discard(v)
+            self._dirty.clear()
+            self._frontier_list = None
+        if self._frontier_list is None:
+            self._frontier_list = sorted(self._frontier)
+        return list(self._frontier_list)
 
     # ------------------------------------------------------------------ landmarks
 
@@ -316,8 +350,10 @@ class GeoTopoMap:
 
     def landmarks_at(self, vertex: int) -> list[LandmarkSighting]:
         """Sightings stored on one vertex."""
-        return [self._landmarks[key] for key in sorted(self._by_vertex.get(vertex, ()),
-                                                       key=lambda k: (k[1], k[2] or ""))]
+        keys = self._by_vertex.get(vertex)
+        if not keys:
+            return []
+        return [self._landmarks[key] for key in sorted(keys, key=lambda k: (k[1], k[2] or ""))]
 
     def remove_landmark(self, vertex: int, label: str, color: str | None) -> None:
         """Forget a sighting (e.g. the landmark was seen to be gone); absent ones are ignored."""
@@ -370,17 +406,56 @@ class GeoTopoMap:
             self._ids[ij] = v
             self._lattice.append(ij)
             self._status.append(CellStatus.UNKNOWN)
+            nbr: list[int | None] = [None, None, None, None]
+            i, j = ij
+            for h, (di, dj) in enumerate(_OFFSETS):
+                u = self._ids.get((i + di, j + dj))
+                if u is not None:
+                    nbr[h] = u
+                    self._nbr[u][(h + 2) % 4] = v
+                    self._dirty.add(u)
+            self._nbr.append(nbr)
+            self._fwd.append(list(_NONE4))
         return v
+
+    def _set_status(self, v: int, status: CellStatus) -> None:
+        if self._status[v] is not status:
+            self._status[v] = status
+            self._dirty.add(v)
+            self._dirty.update(u for u in self._nbr[v] if u is not None)
+
+    def _is_frontier(self, v: int) -> bool:
+        if self._status[v] not in _OPEN:
+            return False
+        for u in self._nbr[v]:
+            if u is None or (
+                self._status[u] is CellStatus.UNKNOWN and _edge(u, v) not in self._blocked
+            ):
+                return True
+        return False
+
+    def _link(self, a: int, b: int) -> None:
+        self._adj.setdefault(a, set()).add(b)
+        self._adj.setdefault(b, set()).add(a)
+        h = self._nbr[a].index(b)
+        self._fwd[a][h] = b
+        self._fwd[b][(h + 2) % 4] = a
+
+    def _unlink(self, a: int, b: int) -> None:
+        self._adj.get(a, set()).discard(b)
+        self._adj.get(b, set()).discard(a)
+        h = self._nbr[a].index(b)
+        self._fwd[a][h] = None
+        self._fwd[b][(h + 2) % 4] = None
 
     def _open(self, v: int, status: CellStatus) -> None:
         """Set an open status on ``v`` and connect it to its open, un-blocked 4-neighbours."""
-        self._status[v] = status
-        i, j = self._lattice[v]
-        for di, dj in _OFFSETS:
-            u = self._ids.get((i + di, j + dj))
-            if u is not None and self._status[u] in _OPEN and _edge(u, v) not in self._blocked:
-                self._adj.setdefault(v, set()).add(u)
-                self._adj.setdefault(u, set()).add(v)
+        self._set_status(v, status)
+        linked = self._fwd[v]
+        for h, u in enumerate(self._nbr[v]):
+            if u is not None and linked[h] is None and self._status[u] in _OPEN \
+                    and _edge(u, v) not in self._blocked:
+                self._link(v, u)
 
     def _are_neighbours(self, a: int, b: int) -> bool:
         (ia, ja), (ib, jb) = self.lattice(a), self.lattice(b)

@@ -21,6 +21,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 from maconav.agents.relations import Surroundings, relation_holds
+from maconav.agents.search import LevelSearch, State
 from maconav.map import HEADINGS, CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
@@ -35,7 +36,6 @@ from maconav.types import (
 
 #: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y).
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
-State = tuple[int, int]  # (vertex, heading index)
 _MAX_EVIDENCE = 3
 _MAX_RISK = 0.95  # a vetoed edge, when it must be crossed, costs like this probability
 
@@ -157,11 +157,14 @@ class MapExecutor:
         """The interchangeable subtask whose known target is cheapest to reach."""
         if len(subtasks) == 1 or not history:
             return subtasks[0]
-        dist, _ = self._search(self._state(history[-1].outcome.pose))
+        goals = [self._goal_states(subtask) for subtask in subtasks]
+        search = self._searcher(self._state(history[-1].outcome.pose), None, True)
+        search.reach(set().union(*goals))
+        dist = search.dist
         best = subtasks[0]
         best_cost = math.inf
-        for subtask in subtasks:
-            costs = [dist[g] for g in self._goal_states(subtask) if g in dist]
+        for subtask, targets in zip(subtasks, goals, strict=True):
+            costs = [dist[g] for g in targets if g in dist]
             if costs and min(costs) < best_cost:
                 best, best_cost = subtask, min(costs)
         return best
@@ -239,7 +242,8 @@ class MapExecutor:
     def _plan_pass(self, subtask: Subtask, pose: Pose, forbidden: Action | None,
                    certain: bool) -> ActionProposal:
         start = self._state(pose)
-        dist, parent = self._search(start, forbidden, certain)
+        search = self._searcher(start, forbidden, certain)
+        dist, parent = search.dist, search.parent
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
         if start in goals and subtask.landmark.place is not None:
@@ -254,6 +258,7 @@ class MapExecutor:
                                       expected=OutcomeStatus.BLOCKED,
                                       reason=f"facing the {phrase}; confirm by pressing on")
             goals = set()
+        search.reach(goals)
         reached = [g for g in goals if g in dist and g != start]
         if reached:
             goal = min(reached, key=lambda g: (dist[g], g))
@@ -262,11 +267,12 @@ class MapExecutor:
             # Exploring: where the target is, and so what a detour would cost, is unknown,
             # and probing a suspect doorway is part of finding out. Memory's prices apply
             # on the way to a known target; vetoed edges stay walls.
-            dist, parent = self._search(start, forbidden, certain, priced=False)
+            search = self._searcher(start, forbidden, certain, priced=False)
+            dist, parent = search.dist, search.parent
         frontiers = [v for v in self.map.frontiers() if v != start[0] or forbidden]
         gains = self._frontier_gains(frontiers)
-        options = [(dist[s] - self.gain_weight * gains[s[0]]
-                    - (self.commitment if s[0] == self._explore_goal else 0.0), s)
+        self._settle(search, gains)
+        options = [(self._option_cost(s, dist, gains), s)
                    for s in dist if s[0] in gains and s != start]
         if not options:
             return ActionProposal(action=Action.STOP, expected=OutcomeStatus.STOPPED,
@@ -274,6 +280,27 @@ class MapExecutor:
         _, goal = min(options)
         self._explore_goal = goal[0]
         return self._first_step(start, goal, parent, f"exploring for the {phrase}")
+
+    def _option_cost(self, state: State, dist: dict[State, float],
+                     gains: dict[int, int]) -> float:
+        """What exploring towards ``state`` (on a frontier vertex) is worth: its distance,
+        less the weighted gain and the commitment bonus."""
+        return dist[state] - self.gain_weight * gains[state[0]] - (
+            self.commitment if state[0] == self._explore_goal else 0.0)
+
+    def _settle(self, search: LevelSearch, gains: dict[int, int]) -> None:
+        """Expand ``search`` until no state it has not found could be a cheaper exploring
+        option than one it has: those are at least ``level + 1`` actions away and earn at
+        most the largest gain and the commitment bonus."""
+        if search.done or not gains:
+            return
+        bonus = self.gain_weight * max(gains.values()) + self.commitment
+        best = min((self._option_cost(s, search.dist, gains) for s in search.dist
+                    if s[0] in gains and s != search.start), default=math.inf)
+        while not search.done and search.level + 1 - bonus <= best:
+            for s in search.expand_level():
+                if s[0] in gains:
+                    best = min(best, self._option_cost(s, search.dist, gains))
 
     def _first_step(self, start: State, goal: State, parent: dict[State, tuple[State, Action]],
                     why: str) -> ActionProposal:
@@ -314,7 +341,7 @@ class MapExecutor:
         return gains
 
     def _unknown(self, cell: tuple[int, int]) -> bool:
-        u = self.map.find_vertex(cell[0] * self.step, cell[1] * self.step)
+        u = self.map.vertex_of(*cell)
         return u is None or self.map.status(u) is CellStatus.UNKNOWN
 
     def _flood(self, seed: tuple[int, int], name: int, label: dict[tuple[int, int], int]) -> int:
@@ -337,9 +364,7 @@ class MapExecutor:
         return self.map.vertex_at(pose.x, pose.y), pose.heading_index()
 
     def _ahead(self, vertex: int, heading: int) -> int | None:
-        i, j = self.map.lattice(vertex)
-        di, dj = HEADINGS[heading]
-        return self.map.find_vertex((i + di) * self.step, (j + dj) * self.step)
+        return self.map.ahead(vertex, heading)
 
     def _moves(self, state: State, cost: float = 0.0, certain: bool = True,
                priced: bool = True) -> Iterable[tuple[State, Action, float]]:
@@ -349,16 +374,14 @@ class MapExecutor:
         v, h = state
         yield (v, (h + 1) % 4), Action.TURN_LEFT, 1
         yield (v, (h - 1) % 4), Action.TURN_RIGHT, 1
-        i, j = self.map.lattice(v)
-        di, dj = HEADINGS[h]
-        for u in self.map.neighbors(v):
-            if self.map.lattice(u) == (i + di, j + dj):
-                p = self._risky.get((v, u))
-                if p is None:
-                    yield (u, h), Action.MOVE_FORWARD, 1
-                elif p < 1 or certain:
-                    price = probe_cost(p, cost) if priced or p >= 1 else 0.0
-                    yield (u, h), Action.MOVE_FORWARD, 1 + price
+        u = self.map.forward_table()[v][h]
+        if u is not None:
+            p = self._risky.get((v, u))
+            if p is None:
+                yield (u, h), Action.MOVE_FORWARD, 1
+            elif p < 1 or certain:
+                price = probe_cost(p, cost) if priced or p >= 1 else 0.0
+                yield (u, h), Action.MOVE_FORWARD, 1 + price
 
     def _search(
         self, start: State, forbidden: Action | None = None, certain: bool = True,
@@ -367,19 +390,13 @@ class MapExecutor:
         edges carry expected probe costs. ``forbidden`` is excluded as the first action;
         vetoed edges are crossed only when ``certain``; ``priced=False`` ignores memory's
         prices (not the vetoes)."""
+        if not self._risky:
+            search = LevelSearch(self.map.forward_table(), start, forbidden)
+            search.run()
+            return search.dist, search.parent
         dist: dict[State, float] = {start: 0}
         parent: dict[State, tuple[State, Action]] = {}
-        if not self._risky:
-            queue = deque([start])
-            while queue:
-                state = queue.popleft()
-                for nxt, action, _ in self._moves(state):
-                    if nxt not in dist and not (state == start and action is forbidden):
-                        dist[nxt] = dist[state] + 1
-                        parent[nxt] = (state, action)
-                        queue.append(nxt)
-            return dist, parent
-        heap = [(0, 0, start)]
+        heap: list[tuple[float, int, State]] = [(0, 0, start)]
         order = 0
         done: set[State] = set()
         while heap:
@@ -396,6 +413,14 @@ class MapExecutor:
                     order += 1
                     heapq.heappush(heap, (cost + step_cost, order, nxt))
         return dist, parent
+
+    def _searcher(self, start: State, forbidden: Action | None, certain: bool,
+                  priced: bool = True) -> LevelSearch:
+        """:meth:`_search` to be expanded on demand: without risky edges a BFS that goes
+        only as far as the plan needs; with them the finished Dijkstra."""
+        if not self._risky:
+            return LevelSearch(self.map.forward_table(), start, forbidden)
+        return LevelSearch.settled(start, *self._search(start, forbidden, certain, priced))
 
     def _goal_states(self, subtask: Subtask) -> set[State]:
         """Poses on an open vertex next to a matching landmark, facing it; for a door to
