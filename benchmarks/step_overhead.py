@@ -52,6 +52,12 @@ class TimedRobot:
     def close(self) -> None:
         self.robot.close()
 
+    def __enter__(self) -> TimedRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 def measure(suite_name: str, episodes: int, seed_offset: int) -> dict[str, Any]:
     suite = get_suite(suite_name)
