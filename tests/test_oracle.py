@@ -268,3 +268,38 @@ def test_an_unreachable_target_raises_oracle_error(hand_level) -> None:
     env.grid.get(*env.door_pos).is_locked = True
     with pytest.raises(OracleError):
         shortest_plan(robot.judge)
+
+
+@pytest.mark.parametrize(("suite", "seed"), [
+    ("chain-3", 3), ("babyai-gotoseq", 1),  # two closed doors as targets
+    ("indoor-mixed", 0)])  # a room (reached from inside) and a closed-door target
+def test_distance_to_go_table_matches_forward_plans(suite, seed) -> None:
+    """The reverse-BFS table agrees with a forward plan from sampled poses at every
+    stage of progress (reached key points set by hand)."""
+    import random
+
+    from maconav.tasks.oracle import oracle_for
+
+    robot = get_suite(suite).make_robot(seed)
+    robot.reset()
+    oracle = oracle_for(robot.judge)
+    rng = random.Random(seed)
+    cells = sorted(oracle.passable)
+    # poses one or two steps from facing a key point (where progress changes), and others
+    near = sorted({(x - k * dx, y - k * dy, d) for kp in oracle.cells for x, y in kp
+                   for d, (dx, dy) in enumerate(DIR_VEC) for k in (1, 2)
+                   if (x - k * dx, y - k * dy) in oracle.passable})
+    points = len(oracle.inside)
+    for reached in range(points + 1):
+        oracle.reached_at = [0 if k < reached else None for k in range(points)]
+        poses = rng.sample(near, min(10, len(near))) + [
+            (*rng.choice(cells), rng.randrange(4)) for _ in range(3)]
+        for pose in poses:
+            try:
+                expected = len(oracle.plan(pose, 0))
+            except OracleError:
+                with pytest.raises(OracleError):
+                    oracle.distance_to_go(pose, 0)
+                continue
+            assert oracle.distance_to_go(pose, 0) == expected, (suite, reached, pose)
+    robot.close()

@@ -73,6 +73,7 @@ class Oracle:
         #: key points reached by standing inside them (regions) rather than facing them
         self.inside = [False] * len(judge.key_points)
         self.reached_at = judge.progress.reached_at
+        self._to_go: dict[tuple[int, ...], int] | None = None
 
     def progress_at(self, t: int) -> tuple[int, int]:
         """(group index, mask of reached key points in it) after ``t`` actions."""
@@ -138,4 +139,43 @@ class Oracle:
         raise OracleError("no action sequence completes the mission from this state")
 
     def distance_to_go(self, pose: tuple[int, int, int], t: int) -> int:
-        return len(self.plan(pose, t))
+        """``len(self.plan(pose, t))``, looked up in a table that one reverse BFS from the
+        completed states fills for every (cell, heading, progress) on the grid; a pose
+        off the table is planned forwards."""
+        if self._to_go is None:
+            self._to_go = self._reverse_bfs()
+        state = (*pose, *self.progress_at(t))
+        actions = self._to_go.get(state)
+        return len(self.plan(pose, t)) if actions is None else actions
+
+    def _reverse_bfs(self) -> dict[tuple[int, ...], int]:
+        """Actions to completion (Stop included) from every state that can complete: the
+        action model is applied once to each state, then a BFS runs backwards from the
+        states where every group is done. A step where no key point is in the cells
+        the verifier could look at (before and after, ahead and underfoot) leaves the
+        progress as it was, so only the others consult ``step``."""
+        done = len(self.groups)
+        progress = [(gi, mask) for gi, members in enumerate(self.members)
+                    for mask in range((1 << len(members)) - 1)]  # full masks move on
+        key_cells = set().union(*self.cells)
+        before: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
+        for x, y in self.passable:
+            for d in range(4):
+                ahead = (x + DIR_VEC[d][0], y + DIR_VEC[d][1])
+                for action in _MOVES:
+                    nx, ny, nd, *_ = self.step((x, y, d, done, 0), action)
+                    front = (nx + DIR_VEC[nd][0], ny + DIR_VEC[nd][1])
+                    plain = key_cells.isdisjoint((front, (nx, ny), (x, y), ahead))
+                    for gi, mask in progress:
+                        state = (x, y, d, gi, mask)
+                        after = (nx, ny, nd, gi, mask) if plain else self.step(state, action)
+                        before.setdefault(after, []).append(state)
+        to_go = {state: 1 for state in before if state[3] == done}
+        queue = deque(to_go)
+        while queue:
+            state = queue.popleft()
+            for earlier in before.get(state, ()):
+                if earlier not in to_go:
+                    to_go[earlier] = to_go[state] + 1
+                    queue.append(earlier)
+        return to_go
