@@ -80,7 +80,7 @@ class Oracle:
         gi = 0
         while gi < len(self.groups):
             mask = sum(1 << bit for bit, kp in enumerate(self.members[gi])
-                       if self.reached_at[kp] is not None and self.reached_at[kp] <= t)
+                       if (at := self.reached_at[kp]) is not None and at <= t)
             if mask != (1 << len(self.members[gi])) - 1:
                 return gi, mask
             gi += 1
@@ -120,7 +120,7 @@ class Oracle:
     def plan(self, pose: tuple[int, int, int], t: int) -> list[Action]:
         """A shortest action list (Stop included) that completes the mission from a grid
         pose (x, y, MiniGrid heading) with the progress reached after ``t`` actions."""
-        start = (*pose, *self.progress_at(t))
+        start: tuple[int, ...] = (*pose, *self.progress_at(t))
         parent: dict[tuple[int, ...], tuple[tuple[int, ...], Action] | None] = {start: None}
         queue = deque([start])
         while queue:
@@ -173,9 +173,9 @@ class Oracle:
         to_go = {state: 1 for state in before if state[3] == done}
         queue = deque(to_go)
         while queue:
-            state = queue.popleft()
-            for earlier in before.get(state, ()):
+            reached = queue.popleft()
+            for earlier in before.get(reached, ()):
                 if earlier not in to_go:
-                    to_go[earlier] = to_go[state] + 1
+                    to_go[earlier] = to_go[reached] + 1
                     queue.append(earlier)
         return to_go
