@@ -466,3 +466,78 @@ def test_bfs_matches_networkx(world: tuple, data: st.DataObject) -> None:
     else:
         assert path is None
     assert m.distances_from(a) == nx.single_source_shortest_path_length(ref, a)
+
+
+def _brute_frontiers(m: GeoTopoMap) -> list[int]:
+    """Frontiers by definition, from the cells alone."""
+    cells = dict(m.cells())
+    ids = {ij: v for v, (ij, _) in enumerate(m.cells())}
+    out = []
+    for v, ((i, j), status) in enumerate(m.cells()):
+        if status not in (FREE, PASS):
+            continue
+        for di, dj in maconav.map.HEADINGS:
+            u = ids.get((i + di, j + dj))
+            if u is None or (cells[(i + di, j + dj)] is CellStatus.UNKNOWN
+                             and not m.is_blocked(u, v)):
+                out.append(v)
+                break
+    return out
+
+
+_OPS = st.lists(st.tuples(st.sampled_from(["free", "door", "occupied", "pose", "block"]),
+                          st.integers(0, 2), st.integers(0, 2), st.integers(0, 3)),
+                max_size=60)
+
+
+@settings(max_examples=300, deadline=None)
+@given(ops=_OPS)
+def test_incremental_tables_and_frontiers_match_their_definitions(ops: list) -> None:
+    """After any sequence of observations, poses and blocks, the neighbour and forward
+    tables and the frontier set kept incrementally equal what the cells and edges say."""
+    m = GeoTopoMap(step=0.5)
+    m.add_pose(deg(1.0, 1.0, 0))
+    for kind, i, j, h in ops:
+        x, y = i * 0.5, j * 0.5
+        if kind == "pose":
+            m.add_pose(deg(x, y, 90 * h))
+        elif kind == "block":
+            di, dj = maconav.map.HEADINGS[h]
+            m.block(m.vertex_at(x, y), m.vertex_at(x + di * 0.5, y + dj * 0.5))
+        else:
+            m.mark(x, y, {"free": FREE, "door": PASS, "occupied": OCC}[kind])
+        assert m.frontiers() == _brute_frontiers(m)
+    adjacency = m.adjacency
+    table = m.forward_table()
+    for v, ((i, j), _) in enumerate(m.cells()):
+        for h, (di, dj) in enumerate(maconav.map.HEADINGS):
+            u = m.vertex_of(i + di, j + dj)
+            assert m.ahead(v, h) == u
+            assert table[v][h] == (u if u is not None and u in adjacency.get(v, []) else None)
+
+
+def test_copy_is_independent() -> None:
+    m, _ = small_map()
+    c = m.copy()
+    assert c.adjacency == m.adjacency and c.frontiers() == m.frontiers()
+    assert c.stats() == m.stats()
+    c.mark(5.0, 5.0, FREE)
+    c.add_pose(deg(1, 1, 90))  # lifts the block b–up in the copy only
+    c.add_landmark(2, 0, "door", "red", "open", t=9)  # a repeat sighting: updated in place
+    assert m.find_vertex(5.0, 5.0) is None and c.find_vertex(5.0, 5.0) is not None
+    assert m.stats() != c.stats() and m.adjacency != c.adjacency
+    assert [(s.state, s.t) for s in m.landmarks(label="door")] == [("closed", 3)]
+    assert [(s.state, s.t) for s in c.landmarks(label="door")] == [("open", 9)]
+
+
+def test_blocking_the_last_way_into_the_unknown_ends_a_frontier() -> None:
+    m = GeoTopoMap()
+    a = m.add_pose(deg(0, 0, 0))
+    for x, y in ((1, 0), (-1, 0), (0, -1)):
+        m.mark(x, y, OCC)
+    up = m.vertex_at(0, 1)
+    assert m.frontiers() == [a]
+    m.block(a, up)
+    assert m.frontiers() == []
+    m.connect(a, up)
+    assert m.frontiers() == [a]

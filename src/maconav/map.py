@@ -360,6 +360,27 @@ class GeoTopoMap:
         self._landmarks.pop((vertex, label, color), None)
         self._by_vertex.get(vertex, set()).discard((vertex, label, color))
 
+    def copy(self) -> GeoTopoMap:
+        """An independent copy: later updates to either do not reach the other."""
+        other = GeoTopoMap(self.step)
+        other._ids = dict(self._ids)
+        other._lattice = list(self._lattice)
+        other._status = list(self._status)
+        other._adj = {v: set(ns) for v, ns in self._adj.items()}
+        other._blocked = set(self._blocked)
+        other._poses = list(self._poses)
+        other._pose_vertices = list(self._pose_vertices)
+        other._traversed = set(self._traversed)
+        other._landmarks = {k: s.model_copy() for k, s in self._landmarks.items()}
+        other._by_vertex = {v: set(keys) for v, keys in self._by_vertex.items()}
+        other._nbr = [list(ns) for ns in self._nbr]
+        other._fwd = [list(ns) for ns in self._fwd]
+        other._frontier = set(self._frontier)
+        other._frontier_list = None
+        other._dirty = set(self._dirty)
+        other._snapped = self._snapped  # a memo of a pure function: safe to share
+        return other
+
     # ------------------------------------------------------------------ summaries
 
     def stats(self) -> MapStats:

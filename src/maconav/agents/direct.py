@@ -34,7 +34,7 @@ from maconav.agents.execution import MapExecutor
 from maconav.agents.observation import SemanticObserver
 from maconav.agents.planning import RuleBasedPlanner, front_point
 from maconav.agents.protocols import Retrieved
-from maconav.map import HEADINGS, CellStatus, GeoTopoMap, turn_towards
+from maconav.map import HEADINGS, CellStatus, turn_towards
 from maconav.types import (
     Action,
     ActionProposal,
@@ -119,13 +119,11 @@ class LocalMapExecutor(MapExecutor):
 
     def reset(self, pose: Pose) -> None:
         super().reset(pose)
-        self._path: list[Pose] = [pose]
+        self._walked = self.map.copy()  # the path alone, grown one pose a step
 
     def update_map(self, pose: Pose, description: SceneDescription, t: int) -> None:
-        self._path.append(pose)
-        self.map = GeoTopoMap(self.step)
-        for walked in self._path:
-            self.map.add_pose(walked)
+        self._walked.add_pose(pose)
+        self.map = self._walked.copy()
         self._risky = {}
         self._evidence = {}
         self._explore_goal = None
