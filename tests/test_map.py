@@ -508,6 +508,7 @@ def test_incremental_tables_and_frontiers_match_their_definitions(ops: list) -> 
             m.mark(x, y, {"free": FREE, "door": PASS, "occupied": OCC}[kind])
         assert m.frontiers() == _brute_frontiers(m)
     adjacency = m.adjacency
+    assert m.stats().edges == sum(len(ns) for ns in adjacency.values()) // 2
     table = m.forward_table()
     for v, ((i, j), _) in enumerate(m.cells()):
         for h, (di, dj) in enumerate(maconav.map.HEADINGS):

@@ -135,6 +135,7 @@ class GeoTopoMap:
         self._frontier_list: list[int] | None = []
         self._dirty: set[int] = set()
         self._snapped: dict[tuple[float, float], tuple[int, int]] = {}  # snap() memo
+        self._edge_count = 0
 
     # ------------------------------------------------------------------ geometry
 
@@ -222,6 +223,8 @@ class GeoTopoMap:
         FREE / PASSABLE connect it to every open 4-neighbour whose edge is not blocked;
         OCCUPIED removes its edges, except on traversed vertices, where it is ignored."""
         v = self.vertex_at(x, y)
+        if status is self._status[v] and status in _OPEN:
+            return v  # seen so before: it is linked to every open, un-blocked neighbour
         if status is CellStatus.OCCUPIED:
             if v not in self._traversed:
                 self._set_status(v, status)
@@ -375,6 +378,7 @@ class GeoTopoMap:
         other._by_vertex = {v: set(keys) for v, keys in self._by_vertex.items()}
         other._nbr = [list(ns) for ns in self._nbr]
         other._fwd = [list(ns) for ns in self._fwd]
+        other._edge_count = self._edge_count
         other._frontier = set(self._frontier)
         other._frontier_list = None
         other._dirty = set(self._dirty)
@@ -387,7 +391,7 @@ class GeoTopoMap:
         """Counts of vertices, edges, blocked edges, frontiers and landmarks."""
         return MapStats(
             vertices=len(self._lattice),
-            edges=sum(len(ns) for ns in self._adj.values()) // 2,
+            edges=self._edge_count,
             blocked_edges=len(self._blocked),
             frontiers=len(self.frontiers()),
             landmarks=len(self._landmarks),
@@ -459,6 +463,7 @@ class GeoTopoMap:
         self._adj.setdefault(a, set()).add(b)
         self._adj.setdefault(b, set()).add(a)
         h = self._nbr[a].index(b)
+        self._edge_count += self._fwd[a][h] is None
         self._fwd[a][h] = b
         self._fwd[b][(h + 2) % 4] = a
 
@@ -466,6 +471,7 @@ class GeoTopoMap:
         self._adj.get(a, set()).discard(b)
         self._adj.get(b, set()).discard(a)
         h = self._nbr[a].index(b)
+        self._edge_count -= self._fwd[a][h] is not None
         self._fwd[a][h] = None
         self._fwd[b][(h + 2) % 4] = None
 

@@ -16,6 +16,7 @@ localisation (bearing, distance) and simple spatial relations.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from maconav.types import (
     Cue,
@@ -34,9 +35,15 @@ SCENERY = frozenset({"wall", "floor", "glass"})
 
 
 def _to_odometry(pose: Pose, yaw: float, forward: float, left: float) -> tuple[float, float]:
-    x = pose.x + forward * math.cos(yaw) - left * math.sin(yaw)
-    y = pose.y + forward * math.sin(yaw) + left * math.cos(yaw)
-    return round(x, 6) + 0.0, round(y, 6) + 0.0
+    return _points_to_odometry(pose, yaw, [(forward, left)])[0]
+
+
+def _points_to_odometry(pose: Pose, yaw: float, points: Sequence[tuple[float, float]]
+                        ) -> list[tuple[float, float]]:
+    """(forward, left) offsets in a view of heading ``yaw`` → odometry (x, y), rounded."""
+    c, s, x, y = math.cos(yaw), math.sin(yaw), pose.x, pose.y
+    return [(round(x + f * c - side * s, 6) + 0.0, round(y + f * s + side * c, 6) + 0.0)
+            for f, side in points]
 
 
 def _wrap(angle: float) -> float:
@@ -69,10 +76,11 @@ class SemanticObserver:
         seen: dict[tuple[float, float], Detection] = {}
         free: set[tuple[float, float]] = set()
         for view in views.views:
-            for forward, left in view.free:
-                free.add(_to_odometry(pose, view.yaw, forward, left))
-            for det in view.detections:
-                seen.setdefault(_to_odometry(pose, view.yaw, det.forward, det.left), det)
+            free.update(_points_to_odometry(pose, view.yaw, view.free))
+            points = _points_to_odometry(pose, view.yaw,
+                                         [(det.forward, det.left) for det in view.detections])
+            for point, det in zip(points, view.detections, strict=True):
+                seen.setdefault(point, det)
         landmarks: list[Landmark] = []
         obstacles: list[tuple[float, float]] = []
         passable: list[tuple[float, float]] = []
