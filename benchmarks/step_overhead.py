@@ -6,7 +6,10 @@ EVALUATION/REFLECTION). Environment time is what the robot's ``observe`` and
 of the step (observer, executor with its map and BFS, planner, memory,
 reflection, the Master's bookkeeping).
 
-    python benchmarks/step_overhead.py --suite chain-3 --episodes 20
+    python benchmarks/step_overhead.py --suite chain-3 --episodes 20 [--clock cpu]
+
+``--clock cpu`` times with the process's CPU time instead of the wall clock: on a
+loaded machine a step that waits for a core is not charged for the wait.
 """
 
 from __future__ import annotations
@@ -15,27 +18,32 @@ import argparse
 import json
 import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 from maconav.config import RunConfig
 from maconav.eval.ablations import get_ablation
 from maconav.tasks.suites import get_suite
 
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter,
+                                          "cpu": time.process_time}
+
 
 class TimedRobot:
     """Forwards to a robot and accumulates the time spent inside it."""
 
-    def __init__(self, robot: Any) -> None:
+    def __init__(self, robot: Any, clock: Callable[[], float] = time.perf_counter) -> None:
         self.robot = robot
         self.step_m = robot.step_m
         self.spent = 0.0
+        self.clock = clock
 
     def _timed(self, name: str, *args: Any) -> Any:
-        started = time.perf_counter()
+        started = self.clock()
         try:
             return getattr(self.robot, name)(*args)
         finally:
-            self.spent += time.perf_counter() - started
+            self.spent += self.clock() - started
 
     def reset(self) -> Any:
         return self._timed("reset")
@@ -59,21 +67,23 @@ class TimedRobot:
         self.close()
 
 
-def measure(suite_name: str, episodes: int, seed_offset: int) -> dict[str, Any]:
+def measure(suite_name: str, episodes: int, seed_offset: int,
+            clock_name: str = "wall") -> dict[str, Any]:
+    clock = CLOCKS[clock_name]
     suite = get_suite(suite_name)
     config = RunConfig(suite=suite_name)
     env_times: list[float] = []
     agent_times: list[float] = []
     for seed in range(seed_offset, seed_offset + episodes):
-        robot = TimedRobot(suite.make_robot(seed))
+        robot = TimedRobot(suite.make_robot(seed), clock)
         robot.reset()
         master = get_ablation("full").build(config, suite.cell_size)
         robot.spent = 0.0
-        mark, env_mark = time.perf_counter(), 0.0
+        mark, env_mark = clock(), 0.0
         for event in master.run(robot, robot.robot.env.mission):
             if event.phase != "ACTION":
                 continue
-            now = time.perf_counter()
+            now = clock()
             env = robot.spent - env_mark
             env_times.append(env)
             agent_times.append(now - mark - env)
@@ -82,6 +92,7 @@ def measure(suite_name: str, episodes: int, seed_offset: int) -> dict[str, Any]:
     return {
         "suite": suite_name,
         "episodes": episodes,
+        "clock": clock_name,
         "steps": len(env_times),
         "median_env_ms": round(1000 * statistics.median(env_times), 3),
         "median_agents_ms": round(1000 * statistics.median(agent_times), 3),
@@ -96,8 +107,9 @@ def main() -> None:
     parser.add_argument("--suite", default="chain-3")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed-offset", type=int, default=0)
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall")
     args = parser.parse_args()
-    result = measure(args.suite, args.episodes, args.seed_offset)
+    result = measure(args.suite, args.episodes, args.seed_offset, args.clock)
     for key, value in result.items():
         print(f"{key:>20}: {value}")
     print(json.dumps(result))
