@@ -19,6 +19,7 @@ to what the executor was doing, read from its logged reason and reflection event
 - ``other``: the rest (e.g. stepping on through a doorway subtask).
 
     python benchmarks/regret.py --suite chain-3 --episodes 50 [--json-out FILE]
+    python benchmarks/regret.py --summarise FILE    # the summary of a --json-out file
 """
 
 from __future__ import annotations
@@ -112,11 +113,15 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [e for e in episodes if e["success"]]
     regret = sum(e["NL"] - e["L*"] for e in ok)
     waste = {c: sum(e["waste"][c] for e in ok) for c in CATEGORIES}
+    each = sorted((e["NL"] - e["L*"] for e in ok), reverse=True)
     return {
         "episodes": len(episodes), "successes": len(ok),
         "SPL": round(sum(e["spl"] or 0.0 for e in episodes) / len(episodes), 3),
         "mean_L*": round(statistics.mean(e["L*"] for e in ok), 1),
         "mean_regret": round(regret / len(ok), 1),
+        "median_regret": statistics.median(each),
+        "optimal_episodes": sum(1 for r in each if r == 0),
+        "worst_fifth_share": round(sum(each[:len(each) // 5]) / regret, 3) if regret else 0.0,
         "waste_per_episode": {c: round(w / len(ok), 2) for c, w in waste.items()},
         "waste_share": {c: round(w / regret, 3) if regret else 0.0 for c, w in waste.items()},
     }
@@ -129,21 +134,33 @@ def main() -> None:
     parser.add_argument("--seed-offset", type=int, default=0)
     parser.add_argument("--ablation", default="full")
     parser.add_argument("--json-out", help="write every episode's breakdown here")
+    parser.add_argument("--summarise", metavar="FILE", help="summarise a --json-out file")
     args = parser.parse_args()
-    episodes = [episode_regret(args.suite, seed, args.ablation)
-                for seed in range(args.seed_offset, args.seed_offset + args.episodes)]
+    if args.summarise:
+        with open(args.summarise, encoding="utf-8") as f:
+            stored = json.load(f)
+        episodes = stored["episodes"]
+        args.suite, args.ablation = stored.get("suite", args.suite), stored.get(
+            "ablation", args.ablation)
+        args.seed_offset, args.episodes = episodes[0]["seed"], len(episodes)
+    else:
+        episodes = [episode_regret(args.suite, seed, args.ablation)
+                    for seed in range(args.seed_offset, args.seed_offset + args.episodes)]
     summary = summarise(episodes)
     print(f"{args.suite} ({args.ablation}), seeds {args.seed_offset}.."
           f"{args.seed_offset + args.episodes - 1}: SR {summary['successes']}/"
           f"{summary['episodes']}, SPL {summary['SPL']}, mean L* {summary['mean_L*']}, "
-          f"mean regret NL − L* {summary['mean_regret']} actions")
+          f"mean regret NL − L* {summary['mean_regret']} actions (median "
+          f"{summary['median_regret']}; {summary['optimal_episodes']} episodes optimal; the "
+          f"worst fifth of episodes carry {100 * summary['worst_fifth_share']:.0f} %)")
     for c in CATEGORIES:
         print(f"  {c:>13}: {summary['waste_per_episode'][c]:6.2f} actions/episode "
               f"({100 * summary['waste_share'][c]:5.1f} %)")
     print(json.dumps(summary))
     if args.json_out:
         with open(args.json_out, "w", encoding="utf-8") as f:
-            json.dump({"summary": summary, "episodes": episodes}, f, indent=1)
+            json.dump({"suite": args.suite, "ablation": args.ablation, "summary": summary,
+                       "episodes": episodes}, f, indent=1)
 
 
 if __name__ == "__main__":
