@@ -6,7 +6,7 @@ EVALUATION/REFLECTION). Environment time is what the robot's ``observe`` and
 of the step (observer, executor with its map and BFS, planner, memory,
 reflection, the Master's bookkeeping).
 
-    python benchmarks/step_overhead.py --suite chain-3 --episodes 20 [--clock cpu]
+    python benchmarks/step_overhead.py --suite chain-3 --episodes 20 [--clock cpu] [--ablation ROW]
 
 ``--clock cpu`` times with the process's CPU time instead of the wall clock: on a
 loaded machine a step that waits for a core is not charged for the wait.
@@ -68,7 +68,7 @@ class TimedRobot:
 
 
 def measure(suite_name: str, episodes: int, seed_offset: int,
-            clock_name: str = "wall") -> dict[str, Any]:
+            clock_name: str = "wall", ablation: str = "full") -> dict[str, Any]:
     clock = CLOCKS[clock_name]
     suite = get_suite(suite_name)
     config = RunConfig(suite=suite_name)
@@ -77,7 +77,7 @@ def measure(suite_name: str, episodes: int, seed_offset: int,
     for seed in range(seed_offset, seed_offset + episodes):
         robot = TimedRobot(suite.make_robot(seed), clock)
         robot.reset()
-        master = get_ablation("full").build(config, suite.cell_size)
+        master = get_ablation(ablation).build(config, suite.cell_size)
         robot.spent = 0.0
         mark, env_mark = clock(), 0.0
         for event in master.run(robot, robot.robot.env.mission):
@@ -91,12 +91,14 @@ def measure(suite_name: str, episodes: int, seed_offset: int,
         robot.close()
     return {
         "suite": suite_name,
+        "ablation": ablation,
         "episodes": episodes,
         "clock": clock_name,
         "steps": len(env_times),
         "median_env_ms": round(1000 * statistics.median(env_times), 3),
         "median_agents_ms": round(1000 * statistics.median(agent_times), 3),
         "p90_agents_ms": round(1000 * statistics.quantiles(agent_times, n=10)[-1], 3),
+        "agents_s_per_episode": round(sum(agent_times) / episodes, 3),
         "agents_to_env_ratio": round(statistics.median(agent_times)
                                      / statistics.median(env_times), 2),
     }
@@ -108,8 +110,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed-offset", type=int, default=0)
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall")
+    parser.add_argument("--ablation", default="full", help="a row built on the Master")
     args = parser.parse_args()
-    result = measure(args.suite, args.episodes, args.seed_offset, args.clock)
+    result = measure(args.suite, args.episodes, args.seed_offset, args.clock, args.ablation)
     for key, value in result.items():
         print(f"{key:>20}: {value}")
     print(json.dumps(result))
