@@ -19,6 +19,7 @@ class CheckedExecutor(MapExecutor):
     insists on the same proposal and the same remembered frontier."""
 
     checked = 0
+    _explore_goal: int | None
 
     def _plan_pass(self, *args: Any, **kwargs: Any) -> ActionProposal:
         remembered = self._explore_goal
