@@ -20,7 +20,8 @@ from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-from maconav.agents.relations import Surroundings, relation_holds
+from maconav.agents.qualifiers import Evidence
+from maconav.agents.relations import Surroundings
 from maconav.map import HEADINGS, CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
@@ -91,7 +92,15 @@ class MapExecutor:
         # suspect cell costs nothing once the robot is in it
         self._risky: dict[tuple[int, int], float] = {}
         self._evidence: dict[tuple[int, str, str | None], int] = {}
+        self._reset_candidates()
         self.map = GeoTopoMap(step)
+
+    def _reset_candidates(self) -> None:
+        # (subtask, landmark vertex) faced without the verifier accepting it, and
+        # (subtask, lattice cell) of doorways stood on without it; the last press
+        self._checked: set[tuple[int, int]] = set()
+        self._tried: set[tuple[int, tuple[int, int]]] = set()
+        self._pressed: tuple[int, State] | None = None
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
@@ -100,6 +109,7 @@ class MapExecutor:
         self._risky = {}
         self._evidence = {}
         self._looks = 0
+        self._reset_candidates()
 
     # -- mapping ---------------------------------------------------------------------------
 
@@ -243,17 +253,26 @@ class MapExecutor:
         goals = self._goal_states(subtask)
         phrase = subtask.landmark.phrase()
         if start in goals and subtask.landmark.place is not None:
-            goals = set()  # standing in the doorway: the verifier sees it next; go on
+            # standing in the place: the verifier sees it next; if it did not, try another
+            self._tried.add((subtask.index, self.map.lattice(start[0])))
+            goals = self._goal_states(subtask) - {s for s in goals if s[0] == start[0]}
         elif start in goals:
             # Facing the target already, but the verifier has not seen an action yet:
             # an action that keeps the facing (a blocked MoveForward) confirms it. A door
             # would open instead, so any other action will do and the plan turns back.
+            # Pressed once already and still not done: the verifier does not take this
+            # candidate, so look at the others.
             facing_door = self.map.status(self._ahead(*start) or start[0]) is CellStatus.PASSABLE
-            if not facing_door and forbidden is not Action.MOVE_FORWARD:
+            if not facing_door and forbidden is not Action.MOVE_FORWARD and \
+                    self._pressed != (subtask.index, start):
+                self._pressed = (subtask.index, start)
                 return ActionProposal(action=Action.MOVE_FORWARD, target_vertex=start[0],
                                       expected=OutcomeStatus.BLOCKED,
                                       reason=f"facing the {phrase}; confirm by pressing on")
-            goals = set()
+            ahead = self._ahead(*start)
+            if ahead is not None:
+                self._checked.add((subtask.index, ahead))
+            goals = {g for g in self._goal_states(subtask) if g[0] != start[0]}
         reached = [g for g in goals if g in dist and g != start]
         if reached:
             goal = min(reached, key=lambda g: (dist[g], g))
@@ -398,26 +417,58 @@ class MapExecutor:
         return dist, parent
 
     def _goal_states(self, subtask: Subtask) -> set[State]:
-        """Poses on an open vertex next to a matching landmark, facing it; for a door to
-        pass through, poses on the door itself. Landmarks whose surroundings contradict
-        the spec's relation ("by the window" with no window near) are no goal."""
+        """Poses on an open vertex next to a candidate landmark, facing it; for a place,
+        poses on its cells (a door to pass through, a doorway, a room or region to enter).
+
+        Candidates match the spec's category, colour and state; their qualifiers (relation,
+        room) are checked against the map (:class:`~maconav.agents.qualifiers.Evidence`).
+        A contradicted candidate is no goal. Verified candidates come first; while there
+        are none, the undecided ones are goals (heading there shows what decides them),
+        except those the robot already faced without the verifier accepting them, as long
+        as something is left to explore."""
         spec = subtask.landmark
-        if spec.place is not None and spec.label is None:
-            return set()  # a room, region or open doorway: nothing the map can localise
-        around = Surroundings.from_map(self.map) if spec.relation is not None else None
-        goals: set[State] = set()
+        evidence = Evidence(Surroundings.from_map(self.map)) \
+            if spec.relation is not None or spec.room is not None else None
+        if spec.place is not None:
+            return self._place_goals(subtask, evidence)
+        verified: list[int] = []
+        undecided: list[int] = []
         for sighting in self.map.landmarks(label=spec.label):
             x, y = self.map.position(sighting.vertex)
             if not spec.accepts(sighting.label, sighting.color, x, y, sighting.state):
                 continue
-            i, j = self.map.lattice(sighting.vertex)
-            if around is not None and relation_holds(spec, around, (i, j)) is False:
-                continue
-            if spec.place is not None:
-                goals.update((sighting.vertex, h) for h in range(len(HEADINGS)))
-                continue
+            verdict = True if evidence is None else \
+                evidence.qualifiers(spec, self.map.lattice(sighting.vertex))
+            if verdict is not False:
+                (verified if verdict else undecided).append(sighting.vertex)
+        unchecked = [v for v in undecided if (subtask.index, v) not in self._checked]
+        chosen = verified or unchecked or (undecided if not self.map.frontiers() else [])
+        goals: set[State] = set()
+        for vertex in chosen:
+            i, j = self.map.lattice(vertex)
             for h, (di, dj) in enumerate(HEADINGS):
                 stand = self.map.find_vertex((i - di) * self.step, (j - dj) * self.step)
                 if stand is not None and self.map.status(stand) in _OPEN:
                     goals.add((stand, h))
         return goals
+
+    def _place_goals(self, subtask: Subtask, evidence: Evidence | None) -> set[State]:
+        """Cells of the place, any heading: known ones first, else (doors and doorways)
+        the undecided ones not tried yet. A place rules cannot tell (no cells) is a door
+        sighting for a door, and nothing (explore) otherwise."""
+        spec = subtask.landmark
+        evidence = evidence or Evidence(Surroundings.from_map(self.map))
+        cells = evidence.place_cells(spec)
+        if cells is None:
+            if spec.label is None:
+                return set()
+            vertices = [s.vertex for s in self.map.landmarks(label=spec.label)
+                        if spec.matches(s.label, s.color, s.state)]
+        else:
+            known, maybe = cells
+            unchecked = {c for c in maybe if (subtask.index, c) not in self._tried}
+            chosen = known or unchecked or (maybe if not self.map.frontiers() else set())
+            vertices = [v for v in (self.map.find_vertex(i * self.step, j * self.step)
+                                    for i, j in chosen) if v is not None]
+        return {(v, h) for v in vertices if self.map.status(v) in _OPEN
+                for h in range(len(HEADINGS))}

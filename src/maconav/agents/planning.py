@@ -19,7 +19,7 @@ import re
 from collections.abc import Sequence
 
 from maconav.agents.protocols import Retrieved
-from maconav.agents.relations import Surroundings, relation_holds
+from maconav.agents.qualifiers import Evidence, SeenCells
 from maconav.phrases import PhraseError, RegionRef, parse_object_phrase, parse_region_phrase
 from maconav.types import (
     AnchorSpec,
@@ -207,6 +207,7 @@ class RuleBasedPlanner:
         self.step = step
         self.tau = tau
         self.evidence = evidence
+        self._seen = SeenCells(step)
 
     def decompose(self, instruction: str, hints: Retrieved) -> Plan:
         groups = split_instruction(instruction)
@@ -238,15 +239,10 @@ class RuleBasedPlanner:
         fx, fy = front_point(pose, self.step)
         found = self.matching(subtask, description.landmarks)
         phrase = spec.phrase()
-        if spec.relation is not None and found:
-            around = Surroundings.from_description(description, self.step)
-            kept = [lm for lm in found
-                    if relation_holds(spec, around, around.cell(lm.x, lm.y)) is not False]
-            if not kept:
-                return Verification(progress=0.0, done=False,
-                                    evidence=f"a {spec.label} in view, but what is around "
-                                             f"it contradicts '{phrase}'")
-            found = kept
+        if (spec.relation is not None or spec.room is not None) and found:
+            found, why = self._qualified(subtask, description, history, found, (fx, fy))
+            if not found:
+                return Verification(progress=0.0, done=False, evidence=why)
         if not found:
             return Verification(progress=0.0, done=False, evidence=f"no {phrase} in view")
         gap = min(math.hypot(lm.x - fx, lm.y - fy) for lm in found)
@@ -267,20 +263,64 @@ class RuleBasedPlanner:
                             evidence=f"facing the {phrase}, adjacent"
                                      + (f", in {agreeing} captures" if self.evidence > 1 else ""))
 
+    def _qualified(self, subtask: Subtask, description: SceneDescription,
+                   history: Sequence[StepRecord], found: list[Landmark],
+                   front: tuple[float, float]) -> tuple[list[Landmark], str]:
+        """The candidates whose relation and room hold on everything seen so far
+        (:mod:`maconav.agents.qualifiers`); one still undecided is kept only when no
+        other candidate of the phrase has been seen, and never if a verified one has."""
+        spec = subtask.landmark
+        evidence = Evidence(self._seen.from_history(history, description))
+        around = evidence.around
+        verdicts = {id(lm): evidence.qualifiers(spec, around.cell(lm.x, lm.y)) for lm in found}
+        kept = [lm for lm in found if verdicts[id(lm)] is True]
+        if kept:
+            return kept, ""
+        open_ = [lm for lm in found if verdicts[id(lm)] is None]
+        if not open_:
+            return [], f"a {spec.label} in view, but what is seen around it contradicts " \
+                       f"'{spec.phrase()}'"
+        mine = set().union(*(around.footprint(around.cell(lm.x, lm.y)) for lm in open_))
+        rivals = [c for c, (label, color) in around.things.items()
+                  if c not in mine and spec.matches(label, color)
+                  and evidence.qualifiers(spec, c) is not False]
+        if rivals:
+            return [], f"{len(open_)} {spec.label} in view that may be '{spec.phrase()}', " \
+                       f"but so may another one seen; not decided yet"
+        return open_, ""
+
     def _verify_place(self, subtask: Subtask, description: SceneDescription,
                       history: Sequence[StepRecord], pose: Pose) -> Verification:
+        """Standing in the place: on a cell known to be it (rooms from the seen map,
+        regions by geometry, doors and doorways joining the named rooms). A door whose
+        rooms cannot be told yet does, once no other door has been seen; a place rules
+        cannot tell at all passes, saying so."""
         spec = subtask.landmark
-        if spec.label is None:
+        evidence = Evidence(self._seen.from_history(history, description))
+        here = evidence.around.cell(pose.x, pose.y)
+        cells = evidence.place_cells(spec)
+        if cells is None:
+            if spec.label is None:
+                return Verification(progress=1.0, done=True,
+                                    evidence=f"the {spec.place} '{spec.phrase()}' is not "
+                                             f"observable to rules; left to the next "
+                                             f"target's route")
+            captures = [description, *(s.observation for s in history[-3:-1])]
+            if any(math.hypot(lm.x - pose.x, lm.y - pose.y) < self.step / 2
+                   for obs in captures for lm in self.matching(subtask, obs.landmarks)):
+                return Verification(progress=1.0, done=True,
+                                    evidence=f"standing in the {spec.place}")
+            return Verification(progress=0.0, done=False, evidence=f"not in a {spec.place} yet")
+        known, maybe = cells
+        if here in known:
             return Verification(progress=1.0, done=True,
-                                evidence=f"the {spec.place} '{spec.phrase()}' is not observable "
-                                         f"to rules; left to the next target's route")
-        captures = [description, *(s.observation for s in history[-3:-1])]
-        inside = any(math.hypot(lm.x - pose.x, lm.y - pose.y) < self.step / 2
-                     for obs in captures for lm in self.matching(subtask, obs.landmarks))
-        if inside:
-            return Verification(progress=1.0, done=True, evidence=f"standing in the {spec.place}")
+                                evidence=f"standing in the {spec.phrase()}")
+        if here in maybe and len(maybe) == 1 and not known:
+            return Verification(progress=1.0, done=True,
+                                evidence=f"standing in the only {spec.place} seen that may "
+                                         f"be the {spec.phrase()}")
         return Verification(progress=0.0, done=False,
-                            evidence=f"not in a {spec.place} yet")
+                            evidence=f"not in the {spec.phrase()} yet")
 
     def _shows(self, subtask: Subtask, obs: SceneDescription, fx: float, fy: float) -> bool:
         return any(math.hypot(lm.x - fx, lm.y - fy) < self.step / 2
