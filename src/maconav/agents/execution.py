@@ -428,7 +428,8 @@ class MapExecutor:
         as something is left to explore."""
         spec = subtask.landmark
         evidence = Evidence(Surroundings.from_map(self.map)) \
-            if spec.relation is not None or spec.room is not None else None
+            if spec.relation is not None or spec.room is not None or spec.state is not None \
+            else None
         if spec.place is not None:
             return self._place_goals(subtask, evidence)
         verified: list[int] = []
@@ -438,7 +439,7 @@ class MapExecutor:
             if not spec.accepts(sighting.label, sighting.color, x, y, sighting.state):
                 continue
             verdict = True if evidence is None else \
-                evidence.qualifiers(spec, self.map.lattice(sighting.vertex))
+                evidence.qualifiers(spec, self.map.lattice(sighting.vertex), sighting.state)
             if verdict is not False:
                 (verified if verdict else undecided).append(sighting.vertex)
         unchecked = [v for v in undecided if (subtask.index, v) not in self._checked]

@@ -73,6 +73,8 @@ _PLACE_HEADS = frozenset(
     "lab studio study hall aisle passage area lounge".split())
 _PLACE_VERBS = frozenset({"enter", "pass through"})
 _PRONOUNS = frozenset({"it", "them", "there"})
+#: Steps apart that make two refusals of one undecided candidate two visits.
+_REVISIT = 5
 
 
 def _babyai_object(text: str, phrase: str) -> LandmarkSpec:
@@ -208,8 +210,10 @@ class RuleBasedPlanner:
         self.tau = tau
         self.evidence = evidence
         self._seen = SeenCells(step)
+        self._refused: dict[tuple[int, tuple[int, int]], list[int]] = {}
 
     def decompose(self, instruction: str, hints: Retrieved) -> Plan:
+        self._refused = {}
         groups = split_instruction(instruction)
         if not groups:
             raise InstructionError(f"no navigable clause in instruction {instruction!r}")
@@ -239,7 +243,8 @@ class RuleBasedPlanner:
         fx, fy = front_point(pose, self.step)
         found = self.matching(subtask, description.landmarks)
         phrase = spec.phrase()
-        if (spec.relation is not None or spec.room is not None) and found:
+        if (spec.relation is not None or spec.room is not None or spec.state is not None) \
+                and found:
             found, why = self._qualified(subtask, description, history, found, (fx, fy))
             if not found:
                 return Verification(progress=0.0, done=False, evidence=why)
@@ -272,7 +277,8 @@ class RuleBasedPlanner:
         spec = subtask.landmark
         evidence = Evidence(self._seen.from_history(history, description))
         around = evidence.around
-        verdicts = {id(lm): evidence.qualifiers(spec, around.cell(lm.x, lm.y)) for lm in found}
+        verdicts = {id(lm): evidence.qualifiers(spec, around.cell(lm.x, lm.y), lm.state)
+                    for lm in found}
         kept = [lm for lm in found if verdicts[id(lm)] is True]
         if kept:
             return kept, ""
@@ -283,10 +289,18 @@ class RuleBasedPlanner:
         mine = set().union(*(around.footprint(around.cell(lm.x, lm.y)) for lm in open_))
         rivals = [c for c, (label, color) in around.things.items()
                   if c not in mine and spec.matches(label, color)
-                  and evidence.qualifiers(spec, c) is not False]
+                  and evidence.qualifiers(spec, c, spec.state) is not False]
+        facing = {around.cell(*front)}
         if rivals:
-            return [], f"{len(open_)} {spec.label} in view that may be '{spec.phrase()}', " \
-                       f"but so may another one seen; not decided yet"
+            # Facing it again on a later visit: the executor came back because nothing
+            # better was left to look at; take it.
+            now = len(history)
+            key = (subtask.index, min(facing))
+            earlier = self._refused.setdefault(key, [])
+            if not any(t < now - _REVISIT for t in earlier):
+                earlier.append(now)
+                return [], f"{len(open_)} {spec.label} in view that may be " \
+                           f"'{spec.phrase()}', but so may another one seen; not decided yet"
         return open_, ""
 
     def _verify_place(self, subtask: Subtask, description: SceneDescription,
@@ -311,14 +325,9 @@ class RuleBasedPlanner:
                 return Verification(progress=1.0, done=True,
                                     evidence=f"standing in the {spec.place}")
             return Verification(progress=0.0, done=False, evidence=f"not in a {spec.place} yet")
-        known, maybe = cells
-        if here in known:
+        if here in cells[0]:
             return Verification(progress=1.0, done=True,
                                 evidence=f"standing in the {spec.phrase()}")
-        if here in maybe and len(maybe) == 1 and not known:
-            return Verification(progress=1.0, done=True,
-                                evidence=f"standing in the only {spec.place} seen that may "
-                                         f"be the {spec.phrase()}")
         return Verification(progress=0.0, done=False,
                             evidence=f"not in the {spec.phrase()} yet")
 

@@ -56,9 +56,12 @@ class Evidence:
             self._rooms = segment(self.around)
         return self._rooms
 
-    def qualifiers(self, spec: LandmarkSpec, cell: Cell) -> bool | None:
-        """Do the relation and the room hold for the object at ``cell``?"""
+    def qualifiers(self, spec: LandmarkSpec, cell: Cell, state: str | None = None) -> bool | None:
+        """Do the state, the relation and the room hold for the object at ``cell``, seen in
+        ``state``? A state the detector did not report is undecided, not a match."""
         verdicts: list[bool | None] = []
+        if spec.state is not None:
+            verdicts.append(True if state == spec.state else None if state is None else False)
         if spec.relation == "by_doorway":
             footprint = self.around.footprint(cell)
             ring = {(x + dx, y + dy) for x, y in footprint for dx, dy in _AROUND8} - footprint
