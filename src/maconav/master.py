@@ -31,6 +31,7 @@ from maconav.agents.protocols import (
     Planner,
 )
 from maconav.agents.reflection import ahead_of, cell_features, situation
+from maconav.agents.rooms import visited_labels
 from maconav.llm.accounting import CallLedger
 from maconav.robots.base import Robot
 from maconav.types import (
@@ -202,7 +203,8 @@ class Master:
             view_turns=state.view_turns, wall_env_s=state.wall_env_s,
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
-            extra={"map": node_link_data(self.executor.map.to_networkx(), edges="edges")},
+            extra={"map": node_link_data(self.executor.map.to_networkx(), edges="edges"),
+                   "rooms": visited_labels(self.executor.map)},
         )
 
     def run_episode(self, robot: Robot, instruction: str,

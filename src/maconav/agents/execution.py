@@ -101,6 +101,8 @@ class MapExecutor:
         self._checked: set[tuple[int, int]] = set()
         self._tried: set[tuple[int, tuple[int, int]]] = set()
         self._pressed: tuple[int, State] | None = None
+        self._version = 0  # map updates so far
+        self._goal_cache: dict[int, tuple[tuple[int, ...], set[State]]] = {}
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
@@ -115,6 +117,7 @@ class MapExecutor:
 
     def update_map(self, pose: Pose, description: SceneDescription, t: int) -> None:
         """Add the pose and its quadrature candidates, then what the description saw."""
+        self._version += 1
         self.map.add_pose(pose)
         self.map.register_candidates(pose)
         for points, status in (
@@ -149,6 +152,7 @@ class MapExecutor:
             del self._evidence[key]
 
     def on_mismatch(self, proposal: ActionProposal, outcome: ActionOutcome) -> str:
+        self._version += 1
         if proposal.action is Action.MOVE_FORWARD and outcome.status is OutcomeStatus.BLOCKED:
             here = self.map.vertex_at(outcome.pose.x, outcome.pose.y)
             ahead = self._ahead(here, outcome.pose.heading_index())
@@ -417,6 +421,15 @@ class MapExecutor:
         return dist, parent
 
     def _goal_states(self, subtask: Subtask) -> set[State]:
+        """:meth:`_find_goals`, computed once per map update (and per candidate tried)."""
+        key = (self._version, subtask.index, len(self._checked), len(self._tried))
+        cached = self._goal_cache.get(subtask.index)
+        if cached is None or cached[0] != key:
+            cached = (key, self._find_goals(subtask))
+            self._goal_cache[subtask.index] = cached
+        return set(cached[1])
+
+    def _find_goals(self, subtask: Subtask) -> set[State]:
         """Poses on an open vertex next to a candidate landmark, facing it; for a place,
         poses on its cells (a door to pass through, a doorway, a room or region to enter).
 

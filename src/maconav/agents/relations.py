@@ -120,7 +120,10 @@ def relation_holds(spec: LandmarkSpec, s: Surroundings, at: Cell) -> bool | None
     relation = spec.relation
     if relation is None:
         return True
-    cells = s.footprint(at)
+    # an object among others of its kind ("the chair between the two chairs") cannot be
+    # told from them by its footprint: it is its own cell
+    alike = any(a.label == spec.label for a in spec.anchors)
+    cells = {at} if alike else s.footprint(at)
     ring8, ring4 = _around(cells, _AROUND8), _around(cells, _SIDES4)
     if relation == "by_window":
         return _decide(any(s.things.get(c, ("",))[0] == "window" for c in ring8), ring8, s)

@@ -35,6 +35,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 from maconav.agents.relations import Cell, Surroundings
+from maconav.map import GeoTopoMap
 from maconav.vocabulary import NOUNS
 
 MAX_DOORWAY = 3
@@ -195,63 +196,56 @@ class RoomMap:
         return sorted(c for s in self.segments if s.label == kind.name for c in s.cells)
 
 
-def _solid(s: Surroundings, c: Cell) -> bool:
-    return s.solid(c) or s.things.get(c, ("",))[0] == "door"
+def _floor_cells(s: Surroundings) -> set[Cell]:
+    """Seen cells that are neither wall, window nor door (objects stand on floor)."""
+    return {c for c in (*s.known, *s.things)
+            if not s.solid(c) and s.things.get(c, ("",))[0] != "door"}
 
 
-def _floor(s: Surroundings, c: Cell) -> bool:
-    """Seen, and neither wall, window nor door (objects stand on floor)."""
-    return s.seen(c) and not _solid(s, c)
-
-
-def doorway_cells(s: Surroundings) -> set[Cell]:
+def doorway_cells(s: Surroundings, floor: set[Cell] | None = None) -> set[Cell]:
     """Open doorways: runs of free cells through a one-cell-thick wall (module doc)."""
+    floor = _floor_cells(s) if floor is None else floor
     out: set[Cell] = set()
-    for c in s.known:
-        if c in s.things or not _floor(s, c) or c in out:
+    for c in floor:
+        if c in s.things or c in out:
             continue
         for (ax, ay), (px, py) in (((1, 0), (0, 1)), ((0, 1), (1, 0))):
-            run = _run(s, c, (ax, ay))
+            if not s.solid((c[0] - ax, c[1] - ay)):
+                continue  # runs are tried from their first cell only
+            run = _run(s, floor, c, (ax, ay))
             if run is None:
                 continue
             (x0, y0), (x1, y1) = run[0], run[-1]
             ends = ((x0 - ax, y0 - ay), (x1 + ax, y1 + ay))
-            sides_open = all(_floor(s, (x + px, y + py)) and _floor(s, (x - px, y - py))
+            sides_open = all((x + px, y + py) in floor and (x - px, y - py) in floor
                              for x, y in run)
-            thin_wall = all(_floor(s, (ex + px, ey + py)) and _floor(s, (ex - px, ey - py))
+            thin_wall = all((ex + px, ey + py) in floor and (ex - px, ey - py) in floor
                             for ex, ey in ends)
             if sides_open and thin_wall:
                 out.update(run)
     return out
 
 
-def _run(s: Surroundings, c: Cell, axis: Cell) -> list[Cell] | None:
-    """The free cells through ``c`` along ``axis`` between two solid cells, if at most
-    :data:`MAX_DOORWAY` long."""
+def _run(s: Surroundings, floor: set[Cell], c: Cell, axis: Cell) -> list[Cell] | None:
+    """The free cells from ``c`` along ``axis`` up to a solid cell, if at most
+    :data:`MAX_DOORWAY` long (``c`` follows a solid cell)."""
     ax, ay = axis
-    lo, hi = c, c
-    for _ in range(MAX_DOORWAY):
-        n = (lo[0] - ax, lo[1] - ay)
-        if not _floor(s, n) or n in s.things:
-            break
-        lo = n
-    for _ in range(MAX_DOORWAY):
-        n = (hi[0] + ax, hi[1] + ay)
-        if not _floor(s, n) or n in s.things:
-            break
-        hi = n
-    length = abs(hi[0] - lo[0]) + abs(hi[1] - lo[1]) + 1
-    if length > MAX_DOORWAY or not (s.solid((lo[0] - ax, lo[1] - ay))
-                                    and s.solid((hi[0] + ax, hi[1] + ay))):
-        return None
-    return [(lo[0] + k * ax, lo[1] + k * ay) for k in range(length)]
+    run = [c]
+    while True:
+        n = (run[-1][0] + ax, run[-1][1] + ay)
+        if s.solid(n):
+            return run
+        if n not in floor or n in s.things or len(run) == MAX_DOORWAY:
+            return None
+        run.append(n)
 
 
 def segment(s: Surroundings) -> RoomMap:
     """Cut the seen cells into rooms and name them (module doc)."""
     doors = {c for c, (label, _) in s.things.items() if label == "door"}
-    cuts = doors | doorway_cells(s)
-    floor = {c for c in (*s.known, *s.things) if _floor(s, c) and c not in cuts}
+    floor = _floor_cells(s)
+    cuts = doors | doorway_cells(s, floor)
+    floor -= cuts
     room_of: dict[Cell, int] = {}
     segments: list[Segment] = []
     for seed in sorted(floor):
@@ -340,3 +334,17 @@ def _normalise(logs: Mapping[str, float]) -> dict[str, float]:
 def kind_names() -> list[str]:
     """Every label the agents may give a room (besides ``unknown``)."""
     return list(_BY_NAME)
+
+
+def visited_labels(m: GeoTopoMap) -> list[tuple[float, float, str]]:
+    """(x, y, room label) of every cell the robot stood on, labelled with the whole map
+    (what the agents believe at the end of the episode), in order of first visit."""
+    rooms = segment(Surroundings.from_map(m))
+    out, seen = [], set()
+    for pose in m.poses:
+        cell = m.snap(pose.x, pose.y)
+        if cell not in seen:
+            seen.add(cell)
+            x, y = m.position(m.vertex_at(pose.x, pose.y))
+            out.append((x, y, rooms.label_at(cell)))
+    return out

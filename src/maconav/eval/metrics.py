@@ -142,6 +142,10 @@ class EpisodeMetrics(Model):
     completion_tokens: int = Field(default=0, ge=0)
     cost_usd: float = Field(default=0.0, ge=0)
     wall_s: float = Field(default=0.0, ge=0)
+    rooms_right: int | None = Field(
+        default=None, ge=0, description="visited cells whose room the agents named right")
+    rooms_counted: int | None = Field(
+        default=None, ge=0, description="visited cells in a room of the scene (None: no rooms)")
 
     @model_validator(mode="after")
     def _counts_consistent(self) -> EpisodeMetrics:
@@ -173,6 +177,7 @@ class SuiteMetrics(Model):
     completion_tokens: int
     cost_usd: float
     wall_s: float | None
+    room_accuracy: float | None = None
 
 
 def episode_metrics(
@@ -184,6 +189,7 @@ def episode_metrics(
     prompt_tokens: int = 0,
     completion_tokens: int = 0,
     cost_usd: float = 0.0,
+    rooms: tuple[int, int] | None = None,
 ) -> EpisodeMetrics:
     """All episode-level metrics of ``report``; ``radius`` is OS's r in metres."""
     return EpisodeMetrics(
@@ -201,6 +207,8 @@ def episode_metrics(
         completion_tokens=completion_tokens,
         cost_usd=cost_usd,
         wall_s=wall_s,
+        rooms_right=rooms[0] if rooms is not None else None,
+        rooms_counted=rooms[1] if rooms is not None else None,
     )
 
 
@@ -227,7 +235,8 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
     RA = Σ real flags / Σ flagged; RSR = Σ triggered subtasks completed / Σ triggered
     subtasks; MRA = Σ relevant top-1 retrievals / Σ retrievals;
     llm_calls_per_step = Σ LLM calls / Σ NL; prompt_tokens, completion_tokens and
-    cost_usd are totals over the suite; wall_s = Σ wall seconds.
+    cost_usd are totals over the suite; wall_s = Σ wall seconds; room_accuracy = Σ visited
+    cells whose room the agents named right / Σ visited cells in a room (scene suites).
     Ratios with a zero denominator are None; everything but ``episodes`` and the
     totals (0) is None for an empty suite. The reflection metrics are None unless every episode
     measured reflection.
@@ -256,6 +265,8 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         completion_tokens=sum(e.completion_tokens for e in es),
         cost_usd=sum(e.cost_usd for e in es),
         wall_s=sum(e.wall_s for e in es) if es else None,
+        room_accuracy=_ratio([e.rooms_right or 0 for e in es],
+                             [e.rooms_counted or 0 for e in es]),
     )
 
 

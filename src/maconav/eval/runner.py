@@ -33,6 +33,7 @@ from maconav.eval.ablations import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, SuiteMetrics, episode_metrics, suite_metrics
 from maconav.eval.reflection import reflection_counts
+from maconav.eval.room_accuracy import room_accuracy
 from maconav.experience import ExperienceBank
 from maconav.robots.base import Robot
 from maconav.tasks.oracle import shortest_plan
@@ -160,12 +161,13 @@ def run_episode(
         record = navigator.run_episode(robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
+        rooms = room_accuracy(judge, record.extra.get("rooms"))
     total = time.perf_counter() - started
     usage = record.usage
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
                               llm_calls=usage.calls, prompt_tokens=usage.prompt_tokens,
                               completion_tokens=usage.completion_tokens,
-                              cost_usd=usage.cost_usd, reflection=reflection)
+                              cost_usd=usage.cost_usd, reflection=reflection, rooms=rooms)
     if on_calls is not None:
         on_calls(record.calls)
     if on_record is not None:
@@ -412,7 +414,7 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics) -> dict[str, object
     """The object of ``maconav eval --json``: suite, episodes, seed offset and metrics."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
-            "cost_usd", "wall_s"]
+            "cost_usd", "wall_s", "room_accuracy"]
     data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()
