@@ -3,6 +3,9 @@
 - ``indoor-office``, ``indoor-lab``, ``indoor-home``, ``indoor-gym``: episode ``i`` is a
   generated scene of that scenario and a generated instruction on it, both from seed i.
 - ``indoor-mixed``: the scenario is drawn from the seed too.
+- ``indoor-<scenario>-noisy`` and ``indoor-mixed-noisy``: the same episodes seen through
+  a noisy detector (:mod:`maconav.scenes.noise`: missed, hallucinated, confused and
+  recoloured objects, every error logged on the judge side).
 - ``scene:PATH``: a scene file. Its hand-written ``[[tasks]]`` are the episodes
   (seed ``s`` runs task ``s mod n``); a file without tasks gets a generated
   instruction per seed on its fixed floor plan.
@@ -31,6 +34,7 @@ from maconav.scenes.generators import SCENARIOS, generate_episode
 from maconav.scenes.generators.common import Rng
 from maconav.scenes.instructions import generate_task
 from maconav.scenes.load import EpisodeSource, SceneEnv, load_scene
+from maconav.scenes.noise import NOISY
 from maconav.tasks.suites import SCENE_PREFIX, Suite, list_suites, register_suite
 
 #: Metres per cell of the generated scenes.
@@ -58,24 +62,26 @@ def _env_factory(source: EpisodeSource) -> Callable[[], SceneEnv]:
     return make
 
 
-def scenario_suite(scenario: str) -> Suite:
-    """``indoor-<scenario>`` (``mixed`` for all four)."""
+def scenario_suite(scenario: str, noisy: bool = False) -> Suite:
+    """``indoor-<scenario>`` (``mixed`` for all four); ``noisy``: ``…-noisy``."""
+    noise, suffix, extra = (NOISY, "-noisy", "; noisy detector") if noisy else (None, "", "")
     if scenario == "mixed":
-        return Suite("indoor-mixed", "office, lab, home and gym episodes, the scenario "
-                     "drawn per seed", _env_factory(mixed_episode), cell_size=CELL_SIZE)
+        return Suite(f"indoor-mixed{suffix}", "office, lab, home and gym episodes, the "
+                     f"scenario drawn per seed{extra}", _env_factory(mixed_episode),
+                     cell_size=CELL_SIZE, noise=noise)
     if scenario not in SCENARIOS:
         raise SceneError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}, mixed")
-    return Suite(f"indoor-{scenario}", DESCRIPTIONS[scenario],
+    return Suite(f"indoor-{scenario}{suffix}", DESCRIPTIONS[scenario] + extra,
                  _env_factory(lambda seed: generate_episode(scenario, seed)),
-                 cell_size=CELL_SIZE)
+                 cell_size=CELL_SIZE, noise=noise)
 
 
 def indoor_suites() -> list[Suite]:
-    return [scenario_suite(s) for s in (*SCENARIOS, "mixed")]
+    return [scenario_suite(s, noisy) for noisy in (False, True) for s in (*SCENARIOS, "mixed")]
 
 
 def register_indoor_suites() -> list[str]:
-    """Add the five indoor suites to the registry (again is a no-op); their names."""
+    """Add the ten indoor suites to the registry (again is a no-op); their names."""
     known = set(list_suites())
     names = []
     for suite in indoor_suites():
