@@ -123,6 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_non_negative, required=True)
     ev.add_argument("--seed-offset", type=_non_negative, help="seed of episode 0 (default 0)")
     ev.add_argument("--json", action="store_true", help="last stdout line: metrics as JSON")
+    ev.add_argument("--repeats", type=_at_least_one, default=1,
+                    help="run every instruction K times with reseeded perception noise "
+                         "(the paper uses 5); report per-instruction means and the spread")
     ev.add_argument("--bank", type=Path, help="every episode reads this stored experience "
                                               "bank, frozen (e.g. one a transfer --bank "
                                               "warm-up wrote)")
@@ -295,6 +298,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         bars[0].update(1)
         bars[0].set_postfix(success=result.metrics.success)
 
+    if args.repeats > 1:
+        return _eval_repeats(args, config, out)
     failures: list[Any] = []
     try:
         metrics, results = run_suite(config, out, progress=progress, workers=args.workers,
@@ -311,6 +316,22 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(f"run directory: {out}")
     if args.json:
         print(metrics_json(config, metrics))
+    return 0
+
+
+def _eval_repeats(args: argparse.Namespace, config: Any, out: Path) -> int:
+    from maconav.eval.repeats import format_summary, run_repeats
+
+    summary = run_repeats(config, out, args.repeats, workers=args.workers,
+                          backend=args.backend, address=args.ray_address)
+    (out / "repeats.json").write_text(summary.model_dump_json(indent=1), encoding="utf-8")
+    print(format_summary(summary))
+    print(f"run directory: {out} (repeat-0 … repeat-{args.repeats - 1}, repeats.json)")
+    if args.json:
+        print(json.dumps({"suite": config.suite, "episodes": config.episodes,
+                          "seed_offset": config.seed_offset, "repeats": args.repeats,
+                          "mean": summary.mean, "std": summary.std,
+                          "instruction_sr_std": summary.instruction_sr_std}))
     return 0
 
 

@@ -103,6 +103,8 @@ class RunConfig(Model):
     suite: str = "chain-3"
     episodes: int = Field(default=1, ge=0)
     seed_offset: int = Field(default=0, ge=0)
+    repeat: int = Field(default=0, ge=0, description="repeat of the same episodes "
+                        "(eval --repeats): r > 0 reseeds perception noise; 0 is the plain run")
     ablation: str = "full"
     radius_m: float = Field(default=1.0, gt=0, description="r for OSR")
     encoder: str = Field(default="default",

@@ -154,7 +154,8 @@ def run_episode(
     navigator = get_ablation(config.ablation).navigator_for(
         config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
     started = time.perf_counter()
-    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
+    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision,
+                          repeat=config.repeat) as robot:
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))

@@ -210,16 +210,20 @@ class MiniGridRobot:
         include_rgb: bool = False,
         stop_required: bool = True,
         noise: PerceptionNoise | None = None,
+        noise_seed: int = 0,
     ) -> None:
+        """``noise_seed`` > 0 draws the perception noise from another seeded stream (the
+        repeats of ``maconav eval --repeats``); 0 is the plain run."""
         self.env = env
         self.noise = noise
+        self._noise_key = [seed, 0x6D61] + ([noise_seed] if noise_seed else [])
         self.seed = seed
         self.step_m = cell_size
         self.include_rgb = include_rgb
         self.stop_required = stop_required
         self._judge: MiniGridJudge | None = None
         self._over = False
-        self._rng = np.random.default_rng([seed, 0x6D61])
+        self._rng = np.random.default_rng(self._noise_key)
 
     # -- the robot side -----------------------------------------------------------------
 
@@ -233,7 +237,7 @@ class MiniGridRobot:
         make_judge = getattr(self.env, "make_judge", None)
         self._judge = (make_judge(self.step_m, self.stop_required) if make_judge is not None
                        else MiniGridJudge(self.env, self.step_m, self.stop_required))
-        self._rng = np.random.default_rng([self.seed, 0x6D61])  # perception noise, seeded
+        self._rng = np.random.default_rng(self._noise_key)  # perception noise, seeded
         self._over = False
         return self.pose()
 

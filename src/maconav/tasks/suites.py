@@ -44,9 +44,10 @@ class Suite:
     cell_size: float = 1.0
     noise: PerceptionNoise | None = None
 
-    def make_robot(self, seed: int, include_rgb: bool = False) -> MiniGridRobot:
+    def make_robot(self, seed: int, include_rgb: bool = False, repeat: int = 0) -> MiniGridRobot:
+        """The robot of episode seed ``seed``; ``repeat`` > 0 reseeds its perception noise."""
         return MiniGridRobot(self.make_env(), seed=seed, cell_size=self.cell_size,
-                             include_rgb=include_rgb, noise=self.noise)
+                             include_rgb=include_rgb, noise=self.noise, noise_seed=repeat)
 
     def seeds(self, episodes: int, seed_offset: int = 0) -> list[int]:
         if episodes < 0 or seed_offset < 0:
