@@ -191,7 +191,10 @@ def test_the_verifier_rejects_the_chair_the_relation_does_not_fit() -> None:
     assert verdict.done, verdict.evidence
 
 
-def test_places_doors_are_passed_through_rooms_are_left_to_the_route() -> None:
+def test_places_a_door_into_a_room_not_seen_yet_is_not_passed() -> None:
+    """A door is the door into the office once the office beyond it is told apart; a
+    room the robot has seen nothing of is not entered yet (tests/test_rooms.py has the
+    rooms that are)."""
     planner = RuleBasedPlanner(evidence=1)
     door = Subtask(index=0, text="pass through the door into the office", group=0,
                    verb="pass through", landmark=parse_object("the door into the office",
@@ -202,8 +205,11 @@ def test_places_doors_are_passed_through_rooms_are_left_to_the_route() -> None:
                             passable=[(1.0, 0.0)])
     inside = Pose(x=1, y=0, theta=0)
     assert not planner.verify(door, seen, [_step(before, seen)]).done
-    assert planner.verify(door, seen, [_step(inside, seen)]).done
+    assert not planner.verify(door, seen, [_step(inside, seen)]).done
     room = Subtask(index=1, text="enter the kitchen", group=1, verb="enter",
                    landmark=parse_object("the kitchen", "enter"))
-    verdict = planner.verify(room, seen, [_step(before, seen)])
+    assert not planner.verify(room, seen, [_step(before, seen)]).done
+    garage = Subtask(index=1, text="enter the garage", group=1, verb="enter",
+                     landmark=parse_object("the garage", "enter"))
+    verdict = planner.verify(garage, seen, [_step(before, seen)])
     assert verdict.done and "not observable" in verdict.evidence

@@ -102,7 +102,7 @@ class MapExecutor:
         self._tried: set[tuple[int, tuple[int, int]]] = set()
         self._pressed: tuple[int, State] | None = None
         self._version = 0  # map updates so far
-        self._goal_cache: dict[int, tuple[tuple[int, ...], set[State]]] = {}
+        self._goal_cache: dict[tuple[int, str], tuple[tuple[int, ...], set[State]]] = {}
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
@@ -422,11 +422,12 @@ class MapExecutor:
 
     def _goal_states(self, subtask: Subtask) -> set[State]:
         """:meth:`_find_goals`, computed once per map update (and per candidate tried)."""
-        key = (self._version, subtask.index, len(self._checked), len(self._tried))
-        cached = self._goal_cache.get(subtask.index)
+        key = (self._version, len(self._checked), len(self._tried))
+        which = (subtask.index, subtask.landmark.model_dump_json())
+        cached = self._goal_cache.get(which)
         if cached is None or cached[0] != key:
             cached = (key, self._find_goals(subtask))
-            self._goal_cache[subtask.index] = cached
+            self._goal_cache[which] = cached
         return set(cached[1])
 
     def _find_goals(self, subtask: Subtask) -> set[State]:
