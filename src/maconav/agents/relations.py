@@ -34,6 +34,15 @@ _SIDES4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
 _AROUND8 = (*_SIDES4, (1, 1), (1, -1), (-1, 1), (-1, -1))
 #: Things that make up a room's boundary: "against the wall" and corners are made of them.
 _SOLID = ("wall", "window")
+#: Typical footprints (long side, short side) in metres of furniture often placed side by
+#: side: what tells two adjacent desks of one colour apart. Common sizes, not a scene's.
+TYPICAL_SIZE: dict[str, tuple[float, float]] = {
+    "desk": (1.0, 0.5), "lab bench": (1.5, 0.5), "shelf": (1.0, 0.5),
+    "dumbbell rack": (1.0, 0.5), "mirror": (1.0, 0.5), "whiteboard": (1.0, 0.5),
+    "wardrobe": (1.0, 0.5), "fume hood": (1.0, 0.5), "treadmill": (1.0, 0.5),
+    "bench press": (1.0, 0.5), "sofa": (1.5, 0.5), "coffee table": (1.0, 0.5),
+    "tv": (1.0, 0.5),
+}
 
 
 @dataclass
@@ -80,7 +89,9 @@ class Surroundings:
         return c in self.walls or self.things.get(c, ("",))[0] in _SOLID
 
     def footprint(self, c: Cell) -> set[Cell]:
-        """The cells of the object at ``c``: 4-connected cells with its label and colour."""
+        """The cells of the object at ``c``: the 4-connected cells with its label and
+        colour, cut into instances of the category's typical size (:data:`TYPICAL_SIZE`)
+        when they fill a rectangle several instances tile (two desks side by side)."""
         what = self.things.get(c)
         if what is None:
             return {c}
@@ -92,7 +103,24 @@ class Surroundings:
                 if n not in out and self.things.get(n) == what:
                     out.add(n)
                     todo.append(n)
-        return out
+        return self._instance(c, out, what[0])
+
+    def _instance(self, c: Cell, cells: set[Cell], label: str) -> set[Cell]:
+        size = TYPICAL_SIZE.get(label)
+        if size is None:
+            return cells
+        long_, short = (max(1, round(m / self.step)) for m in size)
+        xs, ys = [x for x, _ in cells], [y for _, y in cells]
+        x0, y0 = min(xs), min(ys)
+        w, h = max(xs) - x0 + 1, max(ys) - y0 + 1
+        if len(cells) <= long_ * short or len(cells) != w * h:
+            return cells
+        for tw, th in ((long_, short), (short, long_)):
+            if w % tw == 0 and h % th == 0:
+                ox = x0 + (c[0] - x0) // tw * tw
+                oy = y0 + (c[1] - y0) // th * th
+                return {(ox + i, oy + j) for i in range(tw) for j in range(th)}
+        return cells
 
 
 def _around(cells: Iterable[Cell], offsets: tuple[Cell, ...]) -> set[Cell]:
