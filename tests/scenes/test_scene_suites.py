@@ -20,15 +20,17 @@ from maconav.types import Pose
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "my_lab.toml"
 NAMES = ["indoor-office", "indoor-lab", "indoor-home", "indoor-gym", "indoor-mixed"]
+NOISY = [f"{name}-noisy" for name in NAMES]
 
 
 def test_register_indoor_suites_is_idempotent() -> None:
-    assert register_indoor_suites() == NAMES
-    assert register_indoor_suites() == NAMES
-    assert set(NAMES) <= set(list_suites())
-    for name in NAMES:
+    assert register_indoor_suites() == NAMES + NOISY
+    assert register_indoor_suites() == NAMES + NOISY
+    assert set(NAMES + NOISY) <= set(list_suites())
+    for name in NAMES + NOISY:
         suite = get_suite(name)
         assert suite.cell_size == 0.5 and suite.description
+        assert (suite.noise is not None) == name.endswith("-noisy")
 
 
 @pytest.mark.parametrize("name", NAMES)
