@@ -19,10 +19,16 @@ gives, for the first key point the judge never saw reached, one cause:
 
 from __future__ import annotations
 
+import json
+import re
 from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
 
+from maconav.agents.planning import InstructionError, RuleBasedPlanner
+from maconav.eval.runner import EpisodeResult
 from maconav.scenes.layout import SceneMap
-from maconav.types import EpisodeRecord
+from maconav.types import Action, EpisodeRecord
 
 CAUSES = ("parse", "wrong room", "look-alike", "other object", "place skipped", "timeout",
           "stuck", "order")
@@ -32,6 +38,40 @@ def failure_cause(suite_name: str, seed: int, record: EpisodeRecord) -> str | No
     """The cause of a failed episode (one of :data:`CAUSES`), None if it succeeded. The
     episode's actions are replayed on a fresh robot of the suite, whose judge says which
     key points were reached."""
+    plan = record.plan.subtasks if record.plan is not None else []
+    return cause(suite_name, seed, [s.action for s in record.steps],
+                 [s.subtask for s in record.steps], [s.landmark.label for s in plan],
+                 record.final_phase, record.reason)
+
+
+def result_cause(suite_name: str, result: EpisodeResult, trace: Path) -> str | None:
+    """:func:`failure_cause` from a run directory: the focused subtask of each action is
+    the ``[sK]`` of the perception event before it in the trace; the plan is the
+    rule-based planner's reading of the instruction."""
+    focus: list[int | None] = []
+    current: int | None = None
+    for line in trace.read_text(encoding="utf-8").splitlines():
+        event = json.loads(line)
+        if event.get("phase") == "PERCEPTION":
+            match = re.match(r"\[s(\d+)\]", event.get("summary", ""))
+            current = int(match.group(1)) if match else current
+        elif event.get("phase") == "ACTION":
+            focus.append(current)
+    actions = [Action(a) for a in result.actions]
+    try:
+        labels = [s.landmark.label for s in
+                  RuleBasedPlanner().decompose(result.instruction, []).subtasks]
+    except InstructionError:
+        labels = []
+    return cause(suite_name, result.seed, actions, focus[:len(actions)], labels,
+                 result.final_phase, result.reason)
+
+
+def cause(suite_name: str, seed: int, actions: Sequence[Action],
+          focus: Sequence[int | None], labels: Sequence[str | None], final_phase: str,
+          reason: str) -> str | None:
+    """The cause of a failure from the actions, the focused subtask per action and the
+    plan's categories (module doc); None if the replayed episode succeeded."""
     from maconav.tasks.suites import get_suite
 
     robot = get_suite(suite_name).make_robot(seed)
@@ -40,43 +80,52 @@ def failure_cause(suite_name: str, seed: int, record: EpisodeRecord) -> str | No
     episode = env.episode  # type: ignore[attr-defined]
     scene_map = SceneMap(episode.scene)
     key_points = episode.key_points
-    plan = record.plan.subtasks if record.plan is not None else []
-    left: dict[int, tuple[tuple[int, int], tuple[int, int]]] = {}
-    for i, step in enumerate(record.steps):
-        robot.execute(step.action)
-        here = (int(env.agent_pos[0]), int(env.agent_pos[1]))
+    left: dict[int, tuple[int, int]] = {}
+    for i, action in enumerate(actions):
+        robot.execute(action)
         front = (int(env.front_pos[0]), int(env.front_pos[1]))
-        nxt = record.steps[i + 1].subtask if i + 1 < len(record.steps) else None
-        if step.subtask is not None and nxt != step.subtask:
-            left[step.subtask] = (here, front)
+        now = focus[i] if i < len(focus) else None
+        nxt = focus[i + 1] if i + 1 < len(focus) else None
+        if now is not None and nxt != now:
+            left[now] = front
     report = robot.judge.report()
     robot.close()
     if report.success:
         return None
-    reached = report.reached_at
-    missed = next((k for k, t in enumerate(reached) if t is None), None)
+    missed = next((k for k, t in enumerate(report.reached_at) if t is None), None)
     if missed is None:
         return "order"  # every key point reached, but no Stop after the last one
-    if record.final_phase != "DONE":
-        return "timeout" if "budget" in record.reason or "step" in record.reason else "stuck"
-    if len(plan) != len(key_points):
+    if final_phase != "DONE":
+        return "timeout" if "budget" in reason or "step" in reason else "stuck"
+    if len(labels) != len(key_points):
         return "parse"
     kp = key_points[missed]
-    subtask = plan[missed]
     if kp.kind == "region":
         return "place skipped"
     target = scene_map.objects[kp.ref]
-    if subtask.landmark.label != target.category:
+    if labels[missed] != target.category:
         return "parse"
     if missed not in left:
         return "other object"
-    _, front = left[missed]
-    faced = scene_map.object_at.get(front)
+    faced = scene_map.object_at.get(left[missed])
     if faced is None or scene_map.objects[faced].category != target.category:
         return "other object"
     if scene_map.room_of(faced) != scene_map.room_of(kp.ref):
         return "wrong room"
     return "look-alike"
+
+
+def run_causes(suite_name: str, results: Sequence[EpisodeResult], traces: Path
+               ) -> dict[str, int]:
+    """The breakdown of a run directory's failed episodes (``traces/episode-NNNNN.jsonl``)."""
+    causes = []
+    for r in results:
+        trace = traces / f"episode-{r.index:05d}.jsonl"
+        if not r.metrics.success and trace.exists():
+            found = result_cause(suite_name, r, trace)
+            if found is not None:
+                causes.append(found)
+    return breakdown(causes)
 
 
 def breakdown(causes: list[str]) -> dict[str, int]:

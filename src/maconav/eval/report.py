@@ -276,6 +276,27 @@ def _episode_to_draw(summary: RunSummary) -> EpisodeResult | None:
     return chosen[0] if chosen else None
 
 
+def _indoor_causes(runs: list[RunSummary]) -> list[str]:
+    """The failure causes of indoor runs (:mod:`maconav.eval.indoor_failures`)."""
+    from maconav.eval.indoor_failures import CAUSES, run_causes
+
+    indoor = [r for r in runs if r.manifest.config.suite.startswith(("indoor-", "scene:"))]
+    if not indoor:
+        return []
+    lines = ["## Why indoor episodes failed", "",
+             "| row | " + " | ".join(CAUSES) + " |", "|---|" + "---|" * len(CAUSES)]
+    for r in indoor:
+        counts = run_causes(r.manifest.config.suite, r.results, r.path / "traces")
+        lines.append(f"| {r.label} | " + " | ".join(str(counts.get(c, 0)) for c in CAUSES)
+                     + " |")
+    lines += ["", "The first key point the judge never saw reached, replayed: *wrong room*: "
+              "the agents took an object of its category in another room; *look-alike*: "
+              "one in the right room (colour, state or relation); *place skipped*: a room, "
+              "region or doorway passed by; *parse*: the plan names another category or "
+              "has another length.", ""]
+    return lines
+
+
 def write_report(run_dirs: list[Path], out: Path) -> Path:
     """Write ``out/report.md`` and ``out/figures/*.png``; returns the Markdown path."""
     runs = [read_run(Path(p)) for p in run_dirs]
@@ -308,7 +329,9 @@ def write_report(run_dirs: list[Path], out: Path) -> Path:
               "the judge disagrees; *stuck*: nothing left to explore; *timeout*: the step "
               "budget ran out; *raised*: the episode raised (see `errors.jsonl`); *LLM "
               "fallback*: episodes where a model's answer was replaced by the rule-based "
-              "agent's at least once.", "", "## Figures", ""]
+              "agent's at least once.", ""]
+    lines += _indoor_causes(runs)
+    lines += ["## Figures", ""]
     bars = metric_bars(runs, figures / "metrics.png")
     lines += [f"![metrics per run]({bars.relative_to(out)})", ""]
     for r in runs:
