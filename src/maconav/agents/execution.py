@@ -38,6 +38,9 @@ from maconav.types import (
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
 State = tuple[int, int]  # (vertex, heading index)
 _MAX_EVIDENCE = 3
+#: Blocked MoveForwards at one candidate before the executor takes the verifier's silence
+#: as a no (the verifier wants two captures in front; one may come too early).
+_PRESSES = 2
 _MAX_RISK = 0.95  # a vetoed edge, when it must be crossed, costs like this probability
 
 
@@ -101,6 +104,7 @@ class MapExecutor:
         self._checked: set[tuple[int, int]] = set()
         self._tried: set[tuple[int, tuple[int, int]]] = set()
         self._pressed: tuple[int, State] | None = None
+        self._presses = 0
         self._version = 0  # map updates so far
         self._goal_cache: dict[tuple[int, str], tuple[tuple[int, ...], set[State]]] = {}
 
@@ -264,12 +268,13 @@ class MapExecutor:
             # Facing the target already, but the verifier has not seen an action yet:
             # an action that keeps the facing (a blocked MoveForward) confirms it. A door
             # would open instead, so any other action will do and the plan turns back.
-            # Pressed once already and still not done: the verifier does not take this
+            # Pressed twice already and still not done: the verifier does not take this
             # candidate, so look at the others.
             facing_door = self.map.status(self._ahead(*start) or start[0]) is CellStatus.PASSABLE
+            presses = self._presses + 1 if self._pressed == (subtask.index, start) else 1
             if not facing_door and forbidden is not Action.MOVE_FORWARD and \
-                    self._pressed != (subtask.index, start):
-                self._pressed = (subtask.index, start)
+                    presses <= _PRESSES:
+                self._pressed, self._presses = (subtask.index, start), presses
                 return ActionProposal(action=Action.MOVE_FORWARD, target_vertex=start[0],
                                       expected=OutcomeStatus.BLOCKED,
                                       reason=f"facing the {phrase}; confirm by pressing on")
