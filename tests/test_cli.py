@@ -19,7 +19,7 @@ from maconav.types import TraceEvent
 # LLM issue's token totals and cost
 METRIC_KEYS = {"suite", "episodes", "seed_offset", "NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR",
                "RA", "RSR", "MRA", "hit_rate", "collisions", "llm_calls_per_step",
-               "prompt_tokens", "completion_tokens", "cost_usd", "wall_s"}
+               "prompt_tokens", "completion_tokens", "cost_usd", "wall_s", "room_accuracy"}
 TRACE_LINE = re.compile(r"t=\s*(\d+)\s+(\w+) → (\w+)\s+\[(\w+)\] ")
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "scenes"
 SECRETS = {"OPENAI_API_KEY": "sk-test-secret", "ANTHROPIC_API_KEY": "sk-ant-test-secret-42",
