@@ -37,6 +37,7 @@ from maconav.agents.protocols import (
     RiskPricer,
     SubtaskChooser,
 )
+from maconav.agents.rooms import visited_labels
 from maconav.coordination import FIXED_PIPELINE, MASTER, ChooseSubtask, Coordination
 from maconav.llm.accounting import CallLedger
 from maconav.map import GeoTopoMap
@@ -277,7 +278,8 @@ class Master:
             wall_agents_s=max(state.wall_agents_s, 0.0), usage=usage, calls=list(calls),
             wall_llm_s=usage.latency_s,
             extra={} if view is None else {
-                "map": node_link_data(view.to_networkx(), edges="edges")},
+                "map": node_link_data(view.to_networkx(), edges="edges"),
+                **({"rooms": visited_labels(view)} if isinstance(view, GeoTopoMap) else {})},
         )
 
     def run_episode(self, robot: Robot, instruction: str,

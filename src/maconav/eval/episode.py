@@ -27,6 +27,7 @@ from maconav.eval.ablation_rows import encoder, get_ablation
 from maconav.eval.llm_runtime import LLMRuntime, llm_runtime
 from maconav.eval.metrics import EpisodeMetrics, ViewCounts, episode_metrics
 from maconav.eval.reflection import reflection_counts
+from maconav.eval.room_accuracy import room_accuracy
 from maconav.experience import ExperienceBank
 from maconav.robots.proxy import RobotProxy
 from maconav.robots.timing import get_profile
@@ -145,7 +146,8 @@ def run_episode(
     navigator = ablation.navigator_for(
         config, suite.cell_size, bank=bank, writable=writable, runtime=runtime)
     started = time.perf_counter()
-    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision) as robot:
+    with suite.make_robot(seed, include_rgb=runtime is not None and config.llm.vision,
+                          repeat=config.repeat) as robot:
         robot.reset()
         judge = robot.judge
         judge.oracle_actions = len(shortest_plan(judge))
@@ -154,6 +156,7 @@ def run_episode(
         record = navigator.run_episode(agents_robot, robot.env.mission, on_event=on_event)
         report = judge.report()
         reflection = reflection_counts(record, judge)
+        rooms = room_accuracy(judge, record.extra.get("rooms"))
     total = time.perf_counter() - started
     usage = record.usage
     metrics = episode_metrics(report, radius=config.radius_m, wall_s=total,
@@ -163,7 +166,7 @@ def run_episode(
                               views=ViewCounts(panoramas=record.panoramas,
                                                front_views=record.front_views),
                               llm_latency_s=sum(c.latency_s for c in record.calls),
-                              profile=get_profile(config.timing))
+                              profile=get_profile(config.timing), rooms=rooms)
     if on_calls is not None:
         on_calls(record.calls)
     if on_record is not None:

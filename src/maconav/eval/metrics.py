@@ -177,6 +177,10 @@ class EpisodeMetrics(Model):
     view_turns: int = Field(default=0, ge=0, description="turns the captures cost "
                             "on the timing profile's robot")
     mission_s: float = Field(default=0.0, ge=0, description="the mission clock, s")
+    rooms_right: int | None = Field(
+        default=None, ge=0, description="visited cells whose room the agents named right")
+    rooms_counted: int | None = Field(
+        default=None, ge=0, description="visited cells in a room of the scene (None: no rooms)")
 
     @model_validator(mode="after")
     def _counts_consistent(self) -> EpisodeMetrics:
@@ -211,6 +215,7 @@ class SuiteMetrics(Model):
     mission_s: float | None = None
     view_turns: float | None = None
     panoramas_per_action: float | None = None
+    room_accuracy: float | None = None
 
 
 def episode_metrics(
@@ -225,6 +230,7 @@ def episode_metrics(
     views: ViewCounts | None = None,
     llm_latency_s: float = 0.0,
     profile: TimingProfile = LIMO,
+    rooms: tuple[int, int] | None = None,
 ) -> EpisodeMetrics:
     """All episode-level metrics of ``report``; ``radius`` is OS's r in metres; the
     mission clock runs on ``profile``."""
@@ -247,6 +253,8 @@ def episode_metrics(
         panoramas=views.panoramas,
         view_turns=view_turns(views, profile),
         mission_s=mission_seconds(report.actions, views, llm_latency_s, profile),
+        rooms_right=rooms[0] if rooms is not None else None,
+        rooms_counted=rooms[1] if rooms is not None else None,
     )
 
 
@@ -274,7 +282,9 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
     subtasks; MRA = Σ relevant top-1 retrievals / Σ retrievals;
     llm_calls_per_step = Σ LLM calls / Σ NL; prompt_tokens, completion_tokens and
     cost_usd are totals over the suite; wall_s = Σ wall seconds; mission_s and
-    view_turns are means over episodes; panoramas_per_action = Σ panoramas / Σ NL.
+    view_turns are means over episodes; panoramas_per_action = Σ panoramas / Σ NL;
+    room_accuracy = Σ visited cells whose room the agents named right / Σ visited cells
+    in a room (scene suites).
     Ratios with a zero denominator are None; everything but ``episodes`` and the
     totals (0) is None for an empty suite. The reflection metrics are None unless every episode
     measured reflection.
@@ -306,6 +316,8 @@ def suite_metrics(episodes: Sequence[EpisodeMetrics]) -> SuiteMetrics:
         mission_s=_mean([e.mission_s for e in es]),
         view_turns=_mean([e.view_turns for e in es]),
         panoramas_per_action=_ratio([e.panoramas for e in es], steps),
+        room_accuracy=_ratio([e.rooms_right or 0 for e in es],
+                             [e.rooms_counted or 0 for e in es]),
     )
 
 

@@ -343,7 +343,8 @@ def metrics_record(config: RunConfig, metrics: SuiteMetrics,
     (``rejected``), fall-backs, guarded subtasks and calls answered while offline."""
     keys = ["NL", "NE", "SR", "OSR", "SPL", "KPA", "EDR", "RA", "RSR", "MRA", "hit_rate",
             "collisions", "llm_calls_per_step", "prompt_tokens", "completion_tokens",
-            "cost_usd", "wall_s", "mission_s", "view_turns", "panoramas_per_action"]
+            "cost_usd", "wall_s", "mission_s", "view_turns", "panoramas_per_action",
+            "room_accuracy"]
     data: dict[str, object] = {"suite": config.suite, "episodes": metrics.episodes,
                                "seed_offset": config.seed_offset}
     dumped = metrics.model_dump()
