@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -10,6 +11,7 @@ from minigrid.core.world_object import Ball, Box, Key
 from minigrid.envs.babyai.core.roomgrid_level import RoomGridLevel
 from minigrid.envs.babyai.core.verifier import BeforeInstr, GoToInstr, ObjDesc
 
+from maconav.eval import episode
 from maconav.llm.testing import guard_network
 from maconav.robots.minigrid import OrderedInstr
 
@@ -83,3 +85,27 @@ class HandLevel(RoomGridLevel):
 def hand_level() -> Callable[..., HandLevel]:
     """Factory for :class:`HandLevel` environments."""
     return HandLevel
+
+
+@pytest.fixture
+def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No MACONAV_* variable of the caller's shell leaks into a test (the suite's own
+    network guard stays on)."""
+    for key in list(os.environ):
+        if key.startswith("MACONAV_") and key != "MACONAV_GUARD_NETWORK":
+            monkeypatch.delenv(key)
+
+
+@pytest.fixture
+def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The episode indices run_episode is asked for (it runs them as usual)."""
+    calls: list[int] = []
+    real = episode.run_episode
+
+    def counting(config, index, **options):  # type: ignore[no-untyped-def]
+        calls.append(index)
+        return real(config, index, **options)
+
+    monkeypatch.setattr(episode, "run_episode", counting)
+    monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
+    return calls

@@ -13,42 +13,18 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_helpers import cli
 
-from maconav import cli as cli_module
 from maconav.eval import episode
 from maconav.robots.minigrid import MiniGridRobot, UnsupportedMissionError
 from maconav.scenes.validate import check_file
 from maconav.scenes.validate import main as validate_main
 
+pytestmark = pytest.mark.usefixtures("clean_environment")
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 
-@pytest.fixture(autouse=True)
-def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    for key in list(os.environ):
-        if key.startswith("MACONAV_"):
-            monkeypatch.delenv(key)
-
-
-@pytest.fixture
-def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    calls: list[int] = []
-    real = episode.run_episode
-
-    def counting(config, index, **options):
-        calls.append(index)
-        return real(config, index, **options)
-
-    monkeypatch.setattr(episode, "run_episode", counting)
-    monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
-    return calls
-
-
-def cli(argv: list[str]) -> int:
-    try:
-        return cli_module.main(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 1
 
 
 def one_line(code: int, captured: pytest.CaptureResult[str]) -> str:
@@ -267,15 +243,16 @@ def test_the_progress_bar_shows_the_running_success_rate(tmp_path, capsys,
 
 
 def test_run_names_the_key_point_the_judge_did_not_count(tmp_path, capsys) -> None:
-    # indoor-office seed 9: the agents say DONE; the judge never counted the cabinet
-    assert cli(["run", "--suite", "indoor-office", "--seed", "9", "-q", "--out",
+    # indoor-mixed seed 73: the agents say DONE; the judge never counted the desk (a
+    # look-alike was taken). When the agents get this one right, pick another such seed.
+    assert cli(["run", "--suite", "indoor-mixed", "--seed", "73", "-q", "--out",
                 str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("instruction: ")
     outcome = next(i for i, line in enumerate(out) if line.startswith("outcome: DONE"))
     assert "judge success: False" in out[outcome]
     assert out[outcome + 1] == ("the agents said DONE, but the judge disagrees: "
-                                "'the cabinet in the office' was not reached")
+                                "'the brown desk beside the grey swivel chair' was not reached")
 
 
 def test_a_relation_never_names_the_target_as_its_own_neighbour() -> None:

@@ -11,45 +11,20 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from cli_helpers import cli
 
 from maconav import cli as cli_module
 from maconav.eval import episode, preflight
 from maconav.experience import ExperienceBank, HashingEncoder, writer_active
 from maconav.types import Experience
 
+pytestmark = pytest.mark.usefixtures("clean_environment")
+
 EXPERIENCE = Experience(id="e1", features="a glass door ahead", f_err="door looks open",
                         a_err="MoveForward", cause="transparent obstacle",
                         a_corr="turn left and detour")
 
 
-@pytest.fixture(autouse=True)
-def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    for key in list(os.environ):
-        if key.startswith("MACONAV_"):
-            monkeypatch.delenv(key)
-
-
-@pytest.fixture
-def counted(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    """The episode indices run_episode is asked for (it runs them as usual)."""
-    calls: list[int] = []
-    real = episode.run_episode
-
-    def counting(config, index, **options):
-        calls.append(index)
-        return real(config, index, **options)
-
-    monkeypatch.setattr(episode, "run_episode", counting)
-    monkeypatch.setattr("maconav.eval.transfer.run_episode", counting)
-    return calls
-
-
-def cli(argv: list[str]) -> int:
-    """The exit code a console script would get."""
-    try:
-        return cli_module.main(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 1
 
 
 def make_bank(path: Path, dim: int = 256) -> Path:
