@@ -30,7 +30,7 @@ def test_run_on_the_emulated_limo_reaches_the_three_targets(capsys, tmp_path) ->
     captured = capsys.readouterr()
     out = captured.out
     assert code == 0, captured.err
-    assert "outcome: DONE" in out and "EVALUATION → DONE" in out
+    assert "outcome: DONE" in out and "ACTION → DONE" in out  # the Master's own Stop
     assert last is not None and (last.linear_mmps, last.angular_mradps) == (0, 0)  # stopped
     flight = tmp_path / "flight.mcap"
     assert f"flight record: {flight}" in out

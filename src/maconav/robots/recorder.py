@@ -179,7 +179,7 @@ class FlightRecorder:
         ns = time.time_ns()
         self.write("/rosout", {
             "stamp": _stamp(ns), "level": _LOG_INFO, "name": f"maconav.{event.agent}",
-            "msg": f"t={event.t} {event.phase} → {event.next_phase}: {event.summary}",
+            "msg": f"t={event.t} {event.phase.value} → {event.next_phase.value}: {event.summary}",
             "file": "", "function": event.phase, "line": event.t}, ns)
 
     def episode(self, record: EpisodeRecord) -> None:
