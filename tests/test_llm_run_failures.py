@@ -156,3 +156,14 @@ def test_ctrl_c_stops_a_run_during_a_call(tmp_path: Path) -> None:
     text = stderr.decode()
     assert f"finished episodes are in {out}" in text
     assert f"resume with: maconav run --llm {url} --model m --out {out}" in text
+
+
+def test_a_passed_server_check_is_not_asked_again() -> None:
+    from maconav.eval.llm_runtime import check_servers
+
+    with FaultServer(default=minimal_completion) as server, allow_network():
+        llm = LLMConfig(base_url=server.base_url, model="m")
+        check_servers(llm)
+        asked = len(server.requests)
+        check_servers(llm)  # the CLI's preflight, then run_suite's
+        assert len(server.requests) == asked > 0

@@ -83,10 +83,16 @@ def public_url(url: str) -> str:
     return url if url == MIRROR else _public_url(url)
 
 
+#: (server, model, mode, timeout) that passed :func:`check_servers` in this process
+_PASSED: set[tuple[str, str, str, float]] = set()
+
+
 def check_servers(config: LLMConfig) -> None:
     """Check every server ``config`` calls (see :mod:`maconav.llm.preflight`), once per
     server, model and mode; a replayed cassette or the mirror needs none. Raises
-    :class:`~maconav.llm.errors.ServerCheckError` naming the roles."""
+    :class:`~maconav.llm.errors.ServerCheckError` naming the roles. A combination that
+    passed is not asked again in this process (a server that dies later is caught by the
+    run's transport-failure limit)."""
     if config.cassette is not None and config.cassette_mode == "replay":
         return
     api_key = config.api_key.get_secret_value() if config.api_key is not None else None
@@ -99,11 +105,15 @@ def check_servers(config: LLMConfig) -> None:
         key = (settings.base_url, settings.model, settings.structured_mode,
                settings.timeout)
         roles.setdefault(key, []).append(role)
-    for (url, model, mode, timeout), names in roles.items():
+    for checked, names in roles.items():
+        if checked in _PASSED:
+            continue  # the CLI's preflight and run_suite's ask once per server and mode
+        url, model, mode, timeout = checked
         try:
             check_server(url, model, mode, api_key, timeout)  # type: ignore[arg-type]
         except ServerCheckError as error:
             raise ServerCheckError(f"{', '.join(names)}: {error}") from None
+        _PASSED.add(checked)
 
 
 def llm_runtime(config: LLMConfig) -> LLMRuntime | None:
