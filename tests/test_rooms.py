@@ -169,12 +169,17 @@ def test_the_executor_heads_for_the_bin_in_the_named_room() -> None:
     assert room and all(executor.map.position(v)[1] <= 2 for v, _ in room)
 
 
-def test_an_unreported_state_is_undecided() -> None:
-    evidence = Evidence(_surroundings(PLAN))
+def test_an_unreported_state_is_undecided_until_the_detector_shows_it_reports_states() -> None:
+    around = _surroundings(PLAN)
+    evidence = Evidence(around)
     spec = parse_object("the switched-on black microwave")
     assert evidence.qualifiers(spec, (3, 1), "on") is True
     assert evidence.qualifiers(spec, (3, 1), None) is None
     assert evidence.qualifiers(spec, (3, 1), "off") is False
+    around.note_state("door", "open")  # doors' states say nothing of objects'
+    assert evidence.qualifiers(spec, (3, 1), None) is None
+    around.note_state("fridge", "closed")
+    assert evidence.qualifiers(spec, (3, 1), None) is False
 
 
 def test_indoor_noise_confuses_only_similar_categories_and_logs_every_error() -> None:
@@ -186,6 +191,11 @@ def test_indoor_noise_confuses_only_similar_categories_and_logs_every_error() ->
             assert kind == "confused" and got.label in group and got.label != label
     assert noise.apply(Percept("window"), rng) == (Percept("window"), None)
     assert noise.apply(Percept("fridge", "white"), rng) == (Percept("fridge", "white"), None)
+    assert noise.apply(Percept("door", "brown", "closed"), rng)[1] is None
+    glass = IndoorNoise(glass_missed=1.0)
+    assert glass.apply(Percept("glass door", "grey", "closed"), rng) == \
+        (Percept(None), "glass_missed")
+    assert glass.apply(Percept("glass door", "grey", "open"), rng)[1] is None  # a gap anyway
 
     from maconav.tasks.suites import get_suite
 
@@ -195,7 +205,8 @@ def test_indoor_noise_confuses_only_similar_categories_and_logs_every_error() ->
         robot.observe()
         robot.execute(action)
     kinds = {kind for _, _, kind in robot.judge.noise_events}
-    assert kinds and kinds <= {"missed", "hallucinated", "confused", "wrong_colour"}
+    assert kinds and kinds <= {"missed", "hallucinated", "confused", "wrong_colour",
+                               "glass_missed"}
     again = get_suite("indoor-mixed-noisy").make_robot(3, repeat=1)
     again.reset()
     for action in (Action.TURN_LEFT, Action.TURN_LEFT, Action.TURN_LEFT):

@@ -86,6 +86,13 @@ RELATION_WORDS: dict[str, tuple[str, ...]] = {
 NEXT_TO_WORDS: tuple[str, ...] = ("next to", "beside")
 #: The three ways into a room: an open gap, a door, a glass door.
 DOOR_KINDS: tuple[str, ...] = ("doorway", "door", "glass door")
+#: What a detector calls a door it sees: a plain one, or one it sees through.
+DOOR_LABELS: frozenset[str] = frozenset({"door", "glass door"})
+
+
+def is_door(label: str | None) -> bool:
+    """A detected door of either kind (an open doorway is no detection, it is a gap)."""
+    return label in DOOR_LABELS
 
 #: Gerunds of verbs' first words, for the generator's "start by heading to …".
 GERUNDS: dict[str, str] = {

@@ -134,8 +134,10 @@ def test_detections_carry_category_colour_and_state(my_lab: Scene) -> None:
     assert ("lab bench", "white", None) in labels
     assert ("window", None, None) in labels  # windows are seen through and reported
     back = views.views[2]
-    assert any(d.label == "door" and d.state == "closed" for d in back.detections)
-    # the glass door is see-through: the corridor beyond it is seen as floor
+    # a glass door is a detector class of its own, and see-through
+    assert any(d.label == "glass door" and d.state == "closed" for d in back.detections)
+    assert not any(d.label == "door" for d in back.detections)
+    # the corridor beyond it: the corridor beyond it is seen as floor
     assert any(f[0] >= 2.0 for f in back.free)
 
 

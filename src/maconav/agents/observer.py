@@ -29,6 +29,7 @@ from maconav.types import (
     Subtask,
     Views,
 )
+from maconav.vocabulary import is_door
 
 #: Detections that are scenery, not landmarks.
 SCENERY = frozenset({"wall", "floor", "glass"})
@@ -90,9 +91,9 @@ class SemanticObserver:
                 free.add(point)
                 if det.state is not None:
                     cues.append(Cue(x=point[0], y=point[1], kind=det.state))
-            elif det.label == "door" and det.state == "open":
+            elif is_door(det.label) and det.state == "open":
                 free.add(point)
-            elif det.label == "door" and det.state == "closed":
+            elif is_door(det.label) and det.state == "closed":
                 passable.append(point)
             else:
                 obstacles.append(point)

@@ -28,7 +28,7 @@ from maconav.agents.relations import Cell, Surroundings, relation_holds
 from maconav.agents.rooms import RoomMap, segment
 from maconav.phrases import parse_region_phrase
 from maconav.types import LandmarkSpec, SceneDescription, StepRecord
-from maconav.vocabulary import category_of
+from maconav.vocabulary import DOOR_KINDS, category_of, is_door
 
 REACH = 4
 _SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
@@ -58,15 +58,17 @@ class Evidence:
 
     def qualifiers(self, spec: LandmarkSpec, cell: Cell, state: str | None = None) -> bool | None:
         """Do the state, the relation and the room hold for the object at ``cell``, seen in
-        ``state``? A state the detector did not report is undecided, not a match."""
+        ``state``? A state the detector did not report is undecided, unless it has
+        reported states of other objects: then the object has none (no match)."""
         verdicts: list[bool | None] = []
         if spec.state is not None:
-            verdicts.append(True if state == spec.state else None if state is None else False)
+            unreported = False if self.around.reports_states else None
+            verdicts.append(unreported if state is None else state == spec.state)
         if spec.relation == "by_doorway":
             footprint = self.around.footprint(cell)
             ring = {(x + dx, y + dy) for x, y in footprint for dx, dy in _AROUND8} - footprint
             doorways = set(self.rooms.openings) - {c for c, t in self.around.things.items()
-                                                   if t[0] == "door"}
+                                                   if is_door(t[0])}
             verdicts.append(True if ring & doorways else
                             False if all(self.around.seen(c) for c in ring) else None)
         elif spec.relation is not None:
@@ -91,15 +93,24 @@ class Evidence:
         return self._opening(spec)
 
     def _opening(self, spec: LandmarkSpec) -> tuple[set[Cell], set[Cell]]:
-        """Doors (``label`` door) or open doorways joining the named room(s)."""
-        names = _opening_rooms(spec)
-        doors = {c for c, t in self.around.things.items() if t[0] == "door"}
+        """Openings of the phrase's kind joining the named room(s): doors, glass doors (a
+        detector tells the two apart) or open doorways. "the door" takes a glass door only
+        while no plain door may be it."""
+        kind = spec.place if spec.place in DOOR_KINDS else \
+            "door" if spec.label == "door" else "doorway"
+        found = self._openings(_opening_rooms(spec), kind)
+        if kind == "door" and not any(found):
+            return self._openings(_opening_rooms(spec), "glass door")
+        return found
+
+    def _openings(self, names: list[str], kind: str) -> tuple[set[Cell], set[Cell]]:
+        labels = self.around.things
         known, maybe = set(), set()
         for cell, beside in self.rooms.openings.items():
-            if (cell in doors) != (spec.label == "door"):
+            label = labels.get(cell, ("doorway",))[0]
+            if (label if is_door(label) else "doorway") != kind:
                 continue
-            verdicts = [_touches(self.rooms, beside, name) for name in names]
-            verdict = _all_true(verdicts)
+            verdict = _all_true([_touches(self.rooms, beside, name) for name in names])
             if verdict is True:
                 known.add(cell)
             elif verdict is None:
@@ -192,6 +203,8 @@ class SeenCells:
     def _add(self, d: SceneDescription) -> None:
         s = self.around
         spotted = {s.cell(lm.x, lm.y): (lm.label, lm.color) for lm in d.landmarks}
+        for lm in d.landmarks:
+            s.note_state(lm.label, lm.state)
         for x, y in (*d.free_space, *d.passable):
             c = s.cell(x, y)
             s.known.add(c)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 from maconav.map import CellStatus, GeoTopoMap, snap
 from maconav.types import AnchorSpec, LandmarkSpec, SceneDescription
+from maconav.vocabulary import is_door
 
 Cell = tuple[int, int]
 _SIDES4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
@@ -54,6 +55,13 @@ class Surroundings:
     walls: set[Cell] = field(default_factory=set)
     known: set[Cell] = field(default_factory=set)
     """cells seen (free or not); cells in ``things`` and ``walls`` count as seen too"""
+    reports_states: bool = False
+    """the detector has reported an object's state ("on", "open", …): one it saw without
+    a state has none to report"""
+
+    def note_state(self, label: str, state: str | None) -> None:
+        if state is not None and not is_door(label):
+            self.reports_states = True
 
     def cell(self, x: float, y: float) -> Cell:
         return snap(x, y, self.step)
@@ -63,6 +71,7 @@ class Surroundings:
         s = cls(step)
         for lm in description.landmarks:
             s.things[s.cell(lm.x, lm.y)] = (lm.label, lm.color)
+            s.note_state(lm.label, lm.state)
         for x, y in description.obstacles:
             if s.cell(x, y) not in s.things:
                 s.walls.add(s.cell(x, y))
@@ -74,6 +83,7 @@ class Surroundings:
         s = cls(m.step)
         for sighting in m.landmarks():
             s.things[m.lattice(sighting.vertex)] = (sighting.label, sighting.color)
+            s.note_state(sighting.label, sighting.state)
         for ij, status in m.cells():
             if status is CellStatus.UNKNOWN:
                 continue
@@ -149,16 +159,18 @@ def relation_holds(spec: LandmarkSpec, s: Surroundings, at: Cell) -> bool | None
     if relation is None:
         return True
     # an object among others of its kind ("the chair between the two chairs") cannot be
-    # told from them by its footprint: it is its own cell
+    # told from them by a footprint that merges them: it is its own cell, or for
+    # furniture of a typical size ("the desk beside the brown desk") its own instance,
+    # so that it is never its own anchor
     alike = any(a.label == spec.label for a in spec.anchors)
-    cells = {at} if alike else s.footprint(at)
+    cells = {at} if alike and spec.label not in TYPICAL_SIZE else s.footprint(at)
     ring8, ring4 = _around(cells, _AROUND8), _around(cells, _SIDES4)
     if relation == "by_window":
         return _decide(any(s.things.get(c, ("",))[0] == "window" for c in ring8), ring8, s)
     if relation == "against_wall":
         return _decide(any(c in s.walls for c in ring4), ring4, s)
     if relation == "by_door":
-        return _decide(any(s.things.get(c, ("",))[0] == "door" for c in ring8), ring8, s)
+        return _decide(any(is_door(s.things.get(c, ("",))[0]) for c in ring8), ring8, s)
     if relation == "in_corner":
         corner = any((s.solid((x - 1, y)) or s.solid((x + 1, y))) and
                      (s.solid((x, y - 1)) or s.solid((x, y + 1))) for x, y in cells)

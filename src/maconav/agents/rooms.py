@@ -36,14 +36,14 @@ from dataclasses import dataclass, field
 
 from maconav.agents.relations import Cell, Surroundings
 from maconav.map import GeoTopoMap
-from maconav.vocabulary import NOUNS
+from maconav.vocabulary import DOOR_LABELS, NOUNS, is_door
 
 MAX_DOORWAY = 3
 CONFIDENT = 0.6
 UNKNOWN = "unknown"
 _SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
 #: Things that are no room content: the room's own boundary and its openings.
-_FIXTURES = frozenset({"wall", "window", "door"})
+_FIXTURES = frozenset({"wall", "window", *DOOR_LABELS})
 _SMOOTHING = 0.08
 BUILDINGS = ("office", "lab", "home", "gym")
 
@@ -199,7 +199,7 @@ class RoomMap:
 def _floor_cells(s: Surroundings) -> set[Cell]:
     """Seen cells that are neither wall, window nor door (objects stand on floor)."""
     return {c for c in (*s.known, *s.things)
-            if not s.solid(c) and s.things.get(c, ("",))[0] != "door"}
+            if not s.solid(c) and not is_door(s.things.get(c, ("",))[0])}
 
 
 def doorway_cells(s: Surroundings, floor: set[Cell] | None = None) -> set[Cell]:
@@ -242,7 +242,7 @@ def _run(s: Surroundings, floor: set[Cell], c: Cell, axis: Cell) -> list[Cell] |
 
 def segment(s: Surroundings) -> RoomMap:
     """Cut the seen cells into rooms and name them (module doc)."""
-    doors = {c for c, (label, _) in s.things.items() if label == "door"}
+    doors = {c for c, (label, _) in s.things.items() if is_door(label)}
     floor = _floor_cells(s)
     cuts = doors | doorway_cells(s, floor)
     floor -= cuts

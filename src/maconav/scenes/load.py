@@ -153,11 +153,15 @@ class SceneEnv(MiniGridEnv):
 
     def perceive_cell(self, cell: tuple[int, int], percept: Percept,
                       rng: np.random.Generator) -> Percept:
-        """The detector's report: category, colour and state for scene objects."""
+        """The detector's report: category, colour and state for scene objects; a glass
+        door is a "glass door" (a detector class of its own, as a see-through door looks
+        nothing like a wooden one)."""
         obj = self.grid.get(*cell) if 0 <= cell[0] < self.width and \
             0 <= cell[1] < self.height else None
         if isinstance(obj, SceneThing):
             return Percept(obj.type, obj.color, obj.state)
+        if isinstance(obj, SceneDoor) and obj.glass and percept.label == "door":
+            return Percept("glass door", percept.color, percept.state)
         if isinstance(obj, Window):
             return Percept("window", None)
         return percept

@@ -8,9 +8,11 @@ indoor categories, per visible cell and per view, seeded by the robot:
   colour);
 - ``confused``: an object reported as a similar category (:data:`CONFUSABLE`: chair /
   swivel chair / armchair, table / desk / coffee table, shelf / cabinet);
-- ``wrong_colour``: an object reported in a similar colour (:data:`SIMILAR_COLOURS`).
+- ``wrong_colour``: an object reported in a similar colour (:data:`SIMILAR_COLOURS`);
+- ``glass_missed``: a closed glass door seen through, as floor (detectors miss glass):
+  the routes through glass doors are where the map loses a door.
 
-Scenery (walls, windows, doors) is never affected. The robot logs every injected error
+Other scenery (walls, windows, plain doors) is never affected. The robot logs every injected error
 on the judge side (``judge.noise_events``: action count, cell, kind), as for the hazard
 suites.
 
@@ -48,10 +50,15 @@ class IndoorNoise(PerceptionNoise):
 
     confused: float = Field(default=0.0, ge=0, le=1,
                             description="an object reported as a similar category")
+    glass_missed: float = Field(default=0.0, ge=0, le=1,
+                                description="a closed glass door seen as floor")
 
     def apply(self, percept: Percept, rng: np.random.Generator) -> tuple[Percept, str | None]:
         label = percept.label
-        if label in NOUNS:
+        if label == "glass door" and percept.state == "closed":
+            if rng.random() < self.glass_missed:
+                return Percept(None), "glass_missed"
+        elif label in NOUNS:
             if rng.random() < self.missed:
                 return Percept(None), "missed"
             group = next((g for g in CONFUSABLE if label in g), None)
@@ -68,4 +75,5 @@ class IndoorNoise(PerceptionNoise):
 
 
 #: The rates of the ``indoor-*-noisy`` suites.
-NOISY = IndoorNoise(missed=0.1, hallucinated=0.002, confused=0.05, wrong_colour=0.03)
+NOISY = IndoorNoise(missed=0.1, hallucinated=0.002, confused=0.05, wrong_colour=0.03,
+                    glass_missed=0.3)

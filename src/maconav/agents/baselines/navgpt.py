@@ -50,6 +50,7 @@ from maconav.types import (
     SceneDescription,
     StepRecord,
 )
+from maconav.vocabulary import is_door
 
 #: The order views are described in, and ties broken in when exploring.
 _VIEWS = (Direction.FRONT, Direction.LEFT, Direction.RIGHT, Direction.BACK)
@@ -174,7 +175,7 @@ class NavGPT(Baseline):
                               action=self._towards(description, visits, last, target).value)
         here = snap(description.pose.x, description.pose.y, self.step)
         doors = [lm for lm in description.landmarks
-                 if lm.label == "door" and snap(lm.x, lm.y, self.step) != here]
+                 if is_door(lm.label) and snap(lm.x, lm.y, self.step) != here]
         if doors:
             door = min(doors, key=lambda lm: (visits[snap(lm.x, lm.y, self.step)],
                                               lm.distance, lm.x, lm.y))
@@ -194,7 +195,7 @@ class NavGPT(Baseline):
         pose = description.pose
         i, j = snap(pose.x, pose.y, self.step)
         cell = None if goal is None else snap(goal.x, goal.y, self.step)
-        if goal is not None and cell is not None and goal.label != "door" \
+        if goal is not None and cell is not None and not is_door(goal.label) \
                 and abs(cell[0] - i) + abs(cell[1] - j) == 1:
             return turn_towards(pose.heading_index(), HEADINGS.index((cell[0] - i,
                                                                       cell[1] - j)))
