@@ -203,14 +203,15 @@ def _floor_cells(s: Surroundings) -> set[Cell]:
 
 
 def doorway_cells(s: Surroundings, floor: set[Cell] | None = None) -> set[Cell]:
-    """Open doorways: runs of free cells through a one-cell-thick wall (module doc)."""
+    """Open doorways: runs of free cells through a one-cell-thick wall (module doc). A
+    door may end a run as the wall does: a doorway beside a door."""
     floor = _floor_cells(s) if floor is None else floor
     out: set[Cell] = set()
     for c in floor:
         if c in s.things or c in out:
             continue
         for (ax, ay), (px, py) in (((1, 0), (0, 1)), ((0, 1), (1, 0))):
-            if not s.solid((c[0] - ax, c[1] - ay)):
+            if not _bounds(s, (c[0] - ax, c[1] - ay)):
                 continue  # runs are tried from their first cell only
             run = _run(s, floor, c, (ax, ay))
             if run is None:
@@ -226,14 +227,19 @@ def doorway_cells(s: Surroundings, floor: set[Cell] | None = None) -> set[Cell]:
     return out
 
 
+def _bounds(s: Surroundings, c: Cell) -> bool:
+    """Can ``c`` end a doorway: wall, window or door."""
+    return s.solid(c) or is_door(s.things.get(c, ("",))[0])
+
+
 def _run(s: Surroundings, floor: set[Cell], c: Cell, axis: Cell) -> list[Cell] | None:
-    """The free cells from ``c`` along ``axis`` up to a solid cell, if at most
+    """The free cells from ``c`` along ``axis`` up to a wall or door, if at most
     :data:`MAX_DOORWAY` long (``c`` follows a solid cell)."""
     ax, ay = axis
     run = [c]
     while True:
         n = (run[-1][0] + ax, run[-1][1] + ay)
-        if s.solid(n):
+        if _bounds(s, n):
             return run
         if n not in floor or n in s.things or len(run) == MAX_DOORWAY:
             return None
