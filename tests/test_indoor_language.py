@@ -132,6 +132,34 @@ def test_next_to_and_between_anchors() -> None:
     assert relation_holds(beside, s, (0, 0)) is False
 
 
+def test_opposite_is_the_first_thing_across_open_floor() -> None:
+    floor = {(x, y) for x in range(-1, 6) for y in range(-1, 2)}
+    walls = _ring(floor) - floor
+    things = {(0, 0): ("sofa", "grey"), (4, 0): ("tv", "black"), (0, 1): ("bin", "green")}
+    s = _surroundings(things, walls, floor)
+    spec = LandmarkSpec(label="sofa", relation="opposite", anchors=[AnchorSpec(label="tv")])
+    assert relation_holds(spec, s, (0, 0)) is True
+    spec.anchors = [AnchorSpec(label="bin")]  # adjacent is "next to", not "opposite"
+    assert relation_holds(spec, s, (0, 0)) is False
+    blocked = _surroundings({**things, (2, 0): ("chair", "red")}, walls, floor)
+    spec.anchors = [AnchorSpec(label="tv")]
+    assert relation_holds(spec, blocked, (0, 0)) is False  # the chair is in between
+    half_seen = _surroundings(things, set(), {(1, 0), (-1, 0), (0, -1)})
+    assert relation_holds(spec, half_seen, (0, 0)) is None
+
+
+def test_a_piece_of_furniture_is_never_its_own_anchor() -> None:
+    # two-cell desks: brown at x=2..3, grey at x=0..1
+    things = {(0, 0): ("desk", "grey"), (1, 0): ("desk", "grey"),
+              (2, 0): ("desk", "brown"), (3, 0): ("desk", "brown")}
+    s = _surroundings(things, set(), _ring(set(things)))
+    s.step = 0.5  # a desk (1 m long) is two cells
+    beside_brown = LandmarkSpec(label="desk", relation="next_to",
+                                anchors=[AnchorSpec(label="desk", color="brown")])
+    assert relation_holds(beside_brown, s, (1, 0)) is True
+    assert relation_holds(beside_brown, s, (3, 0)) is False  # only itself is brown
+
+
 # --------------------------------------------------------------------------- agents
 
 

@@ -57,8 +57,24 @@ _BY_WORDS: dict[str, str] = dict(sorted(
     key=lambda item: -len(item[0])))
 #: Synonyms a reader understands but no generator writes. A bare word another detector
 #: may report as its own label ("plant" on the Limo demo) is no synonym.
-_SYNONYMS = {"television": "tv", "trash can": "bin", "rubbish bin": "bin",
-             "refrigerator": "fridge", "office chair": "swivel chair", "couch": "sofa"}
+_SYNONYMS = {
+    "television": "tv", "televisions": "tv", "tv set": "tv",
+    "trash can": "bin", "trash cans": "bin", "rubbish bin": "bin", "waste bin": "bin",
+    "wastebasket": "bin", "garbage can": "bin", "dustbin": "bin",
+    "refrigerator": "fridge", "fridge freezer": "fridge",
+    "office chair": "swivel chair", "office chairs": "swivel chair", "desk chair": "swivel chair",
+    "couch": "sofa", "couches": "sofa", "settee": "sofa",
+    "bookshelf": "shelf", "bookshelves": "shelf", "bookcase": "shelf", "bookcases": "shelf",
+    "shelving unit": "shelf", "cupboard": "cabinet", "cupboards": "cabinet",
+    "filing cabinet": "cabinet", "closet": "wardrobe", "houseplant": "potted plant",
+    "pot plant": "potted plant", "washbasin": "sink", "wash basin": "sink",
+    "water cooler": "water dispenser", "running machine": "treadmill",
+    "stationary bike": "exercise bike", "exercise bicycle": "exercise bike",
+    "weight bench": "bench press", "coffee maker": "coffee machine",
+    "photocopier": "printer", "copier": "printer", "white board": "whiteboard",
+    "workbench": "lab bench", "lab table": "lab bench", "easy chair": "armchair",
+    "microwave oven": "microwave", "desktop computer": "computer", "pc": "computer",
+}
 
 COLOURS: tuple[str, ...] = (
     "red", "green", "blue", "purple", "yellow", "grey", "black", "white", "brown", "orange",

@@ -1,16 +1,17 @@
 """Spatial relations the rule-based agents can check from what they have seen.
 
 An instruction names an object "by the window", "against the wall", "in the corner",
-"by the door", "next to the fridge" or "between the two desks". Those relations are
+"by the door", "next to the fridge", "opposite the TV" (across open floor, the first
+thing straight out from one side) or "between the two desks". Those relations are
 about the object's surroundings, which the robot sees as walls (obstacles that are no
 landmark), windows, doors and other landmarks. :class:`Surroundings` is that picture on
 the lattice of cells, built from one scene description (the verifier) or from the whole
 GeoTopoMap (the executor); :func:`relation_holds` answers True, False, or None when the
 cells that decide it have not been seen yet.
 
-What rules cannot observe is not checked here: the room an object is in (the robot
-sees no room names), materials, and relations to open doorways. Those are left to the
-LLM observer and planner.
+What is not checked here: the room an object is in and relations to open doorways
+(:mod:`maconav.agents.qualifiers` checks both on the rooms segmented from the map), and
+materials, which the detector does not report.
 
 >>> s = Surroundings(step=1.0)
 >>> s.things[(2, 0)] = ("desk", "brown"); s.things[(2, 1)] = ("window", None)
@@ -35,6 +36,8 @@ _SIDES4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
 _AROUND8 = (*_SIDES4, (1, 1), (1, -1), (-1, 1), (-1, -1))
 #: Things that make up a room's boundary: "against the wall" and corners are made of them.
 _SOLID = ("wall", "window")
+#: How far across the floor "opposite" looks, in cells.
+ACROSS = 8
 #: Typical footprints (long side, short side) in metres of furniture often placed side by
 #: side: what tells two adjacent desks of one colour apart. Common sizes, not a scene's.
 TYPICAL_SIZE: dict[str, tuple[float, float]] = {
@@ -150,6 +153,27 @@ def _decide(found: bool, cells: Iterable[Cell], s: Surroundings) -> bool | None:
     return False if all(s.seen(c) for c in cells) else None
 
 
+def _opposite(anchor: AnchorSpec, s: Surroundings, cells: set[Cell]) -> bool | None:
+    """Facing the anchor across open floor: straight out from a side of the object, over
+    at least one free cell and up to :data:`ACROSS` cells, the first thing met is the
+    anchor. None while a line ends in cells not seen yet."""
+    unseen = False
+    for x, y in cells:
+        for dx, dy in _SIDES4:
+            if (x + dx, y + dy) in cells:
+                continue
+            for k in range(1, ACROSS + 1):
+                c = (x + k * dx, y + k * dy)
+                if not s.seen(c):
+                    unseen = True
+                    break
+                if c in s.things or s.solid(c):
+                    if k > 1 and _is(anchor, s.things.get(c)):
+                        return True
+                    break
+    return None if unseen else False
+
+
 def relation_holds(spec: LandmarkSpec, s: Surroundings, at: Cell) -> bool | None:
     """Does the spec's relation hold for the object at lattice cell ``at``?
 
@@ -177,6 +201,8 @@ def relation_holds(spec: LandmarkSpec, s: Surroundings, at: Cell) -> bool | None
         return _decide(corner, ring4, s)
     if relation == "next_to" and spec.anchors:
         return _decide(any(_is(spec.anchors[0], s.things.get(c)) for c in ring8), ring8, s)
+    if relation == "opposite" and spec.anchors:
+        return _opposite(spec.anchors[0], s, cells)
     if relation == "between" and len(spec.anchors) == 2:
         a, b = spec.anchors
         deciding = set()
