@@ -75,6 +75,9 @@ _SYNONYMS = {
     "workbench": "lab bench", "lab table": "lab bench", "easy chair": "armchair",
     "microwave oven": "microwave", "desktop computer": "computer", "pc": "computer",
 }
+#: Every written form, category names and synonyms alike, longest first.
+_FORMS: dict[str, str] = dict(sorted({**_BY_WORDS, **_SYNONYMS}.items(),
+                                     key=lambda item: -len(item[0])))
 
 COLOURS: tuple[str, ...] = (
     "red", "green", "blue", "purple", "yellow", "grey", "black", "white", "brown", "orange",
@@ -125,21 +128,16 @@ ORDINALS: tuple[str, ...] = (
 
 
 def category_of(text: str) -> str | None:
-    """The category a noun phrase ends with (singular, plural or synonym), or None."""
-    text = " ".join(text.lower().split())
-    for words, name in _BY_WORDS.items():
-        if text == words or text.endswith(" " + words):
-            return name
-    for words, name in _SYNONYMS.items():
-        if text == words or text.endswith(" " + words):
-            return name
-    return None
+    """The category a noun phrase ends with (singular, plural or synonym, the longest
+    form first: "desk chair" is a swivel chair, not a chair), or None."""
+    words = category_words(text)
+    return None if words is None else _FORMS[words]
 
 
 def category_words(text: str) -> str | None:
     """The written form of the category ``text`` ends with (to split off modifiers)."""
     text = " ".join(text.lower().split())
-    for words in (*_BY_WORDS, *_SYNONYMS):
+    for words in _FORMS:
         if text == words or text.endswith(" " + words):
             return words
     return None

@@ -64,7 +64,7 @@ from maconav.vocabulary import (
 )
 
 Kind = Literal["object", "door", "place", "fixture", "position", "pronoun", "location",
-               "unknown"]
+               "one", "unknown"]
 Join = Literal["first", "and", "then", "after", "before"]
 
 _TOKEN = re.compile(r"[a-z0-9]+(?:['’-][a-z0-9]+)*|[,;:.?!]")
@@ -172,6 +172,8 @@ def _classify(words: list[str]) -> Kind:
         return "unknown"
     if category_words(text) is not None or words[-1] in BABYAI_NOUNS:
         return "object"
+    if words[-1] == "one":  # "the one that is running", "the red one"
+        return "one"
     if words[-1] in ("door", "doorway", "doors"):
         return "door"
     if words[-1] in _FIXTURES:
@@ -215,7 +217,10 @@ def mentions(words: list[str]) -> list[Mention]:
             continue
         word = words[i]
         if word in _PRONOUNS:
-            if words[i + 1:i + 2] not in (["is"], ["are"], ["was"]):  # "it is by the wall"
+            # no target: a subject ("it is by the wall"), or the first object of an idiom
+            # ("call it a day at the bookshelf")
+            if words[i + 1:i + 2] not in (["is"], ["are"], ["was"]) and \
+                    not (words[i + 1:i + 2] and words[i + 1] in _DETERMINERS):
                 found.append(Mention("pronoun", i, i + 1, [word]))
             i += 1
             continue
@@ -289,7 +294,7 @@ def _link(draft: _Draft, gap: list[str], m: Mention) -> bool:
     if m.kind == "location":
         return not gap and head in ("object", "door", "pronoun")
     if m.kind == "pronoun" and m.words == ["there"]:
-        return False
+        return not gap and head == "object"  # "the sofa there": in that room
     if draft.links and draft.links[-1][0] == "between" and words == "and" \
             and draft.links[-1][1].determiner not in ("two", "both") \
             and sum(rel == "between" for rel, _ in draft.links) == 1:
@@ -346,6 +351,10 @@ def read_clauses(instruction: str) -> list[Clause]:
                 if verb is None or _landmark_follows(words, found[n + 1:], m.end):
                     continue  # "dance a little"; "make a stop at the fridge"
                 m = Mention("object", m.start, m.end, m.words, m.determiner)  # "the plant"
+        if m.kind == "one":
+            m = _one(m, drafts)
+            if m is None:
+                continue
         if m.kind in ("fixture", "location", "position"):
             continue
         previous = draft.verb if draft is not None else "go to"
@@ -362,6 +371,16 @@ def read_clauses(instruction: str) -> list[Clause]:
         text = " ".join([*_verb_phrase(draft.verb_words), *words[draft.head.start:end]])
         clauses.append(Clause(draft.verb, spec, draft.join, text))
     return clauses
+
+
+def _one(m: Mention, drafts: list[_Draft]) -> Mention | None:
+    """"the one that is running" after "the idle treadmill": another of the last object's
+    category, with its own modifiers (None when no object came before)."""
+    last = next((d.head for d in reversed(drafts) if d.head.kind == "object"), None)
+    if last is None:
+        return None
+    noun = category_words(" ".join(last.words)) or last.words[-1]
+    return Mention("object", m.start, m.end, [*m.words[:-1], *noun.split()], m.determiner)
 
 
 def _landmark_follows(words: list[str], later: list[Mention], end: int) -> bool:
@@ -442,6 +461,8 @@ def _object(draft: _Draft, earlier: list[LandmarkSpec]) -> LandmarkSpec:
                         words=[attrs["material"]] if "material" in attrs else [])
     if label in BABYAI_NOUNS or label == "door":
         spec.words = other
+    if "corner" in other:  # "the corner armchair"
+        spec.relation = "in_corner"
     _modify(spec, draft.links, earlier)
     return spec
 
@@ -454,6 +475,8 @@ def _modify(spec: LandmarkSpec, links: list[tuple[str, Mention]],
     for link, m in links:
         if m.kind == "location":
             spec.location = m.words[0]
+        elif m.kind == "pronoun" and m.words == ["there"]:
+            spec.room = next((e.room for e in reversed(earlier) if e.room), None)
         elif link == "between" or (link == "and" and between):
             between += _anchors(m, earlier)
             if len(between) == 2:
