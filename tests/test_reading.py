@@ -49,6 +49,15 @@ def phrases(text: str) -> list[tuple[int, str, str]]:
      "kitchen's corner.",
      [(0, "go to", "black chair between the desk and the window"),
       (1, "go to", "bin in the corner of the kitchen")]),
+    # a window as the target, qualified by an object; "the one" with its own state;
+    # "there" as the room of the clause before; an idiom's pronoun is no target
+    ("Stop by the window near the grey desk, then the idle treadmill and the one that is "
+     "running.",
+     [(0, "go to", "window next to the grey desk"), (1, "go to", "idle treadmill"),
+      (1, "go to", "running treadmill")]),
+    ("Carry on into the prep room, see the sink there, then call it a day at the shelf.",
+     [(0, "enter", "prep room"), (1, "go to", "sink in the prep room"),
+      (2, "go to", "shelf")]),
 ])
 def test_clauses(text: str, expected: list[tuple[int, str, str]]) -> None:
     assert phrases(text) == expected

@@ -355,9 +355,14 @@ def read_clauses(instruction: str) -> list[Clause]:
             m = _one(m, drafts)
             if m is None:
                 continue
+        if m.kind == "fixture" and m.words[-1] == "window" and verb is not None \
+                and not {"is", "are", "was"} & set(_verb_phrase(gap)):
+            m = Mention("object", m.start, m.end, m.words, m.determiner)  # "stop by the window"
         if m.kind in ("fixture", "location", "position"):
             continue
         previous = draft.verb if draft is not None else "go to"
+        if previous == "enter" and m.kind == "object":
+            previous = "go to"  # "go into the kitchen, [see] the sink": one enters rooms
         drafts.append(_Draft(m, verb or previous, "first" if draft is None else _join(gap),
                              gap))
         carried, skipped = [], None
