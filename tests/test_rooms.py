@@ -238,3 +238,24 @@ def test_repeats_summarise_per_instruction() -> None:
     assert summary.repeats == 2 and len(summary.instructions) == 2
     assert all(row.runs == 2 for row in summary.instructions)
     assert summary.std["SR"] == 0.0  # no noise in chain-3: the repeats agree
+
+
+def test_each_repeat_samples_the_llm_with_its_own_seed() -> None:
+    from maconav.config import LLMConfig, RunConfig
+    from maconav.eval.ablation_rows import get_ablation
+    from maconav.eval.llm_runtime import llm_runtime
+    from maconav.llm.testing import MinimalBackend
+
+    runtime = llm_runtime(LLMConfig(base_url="mirror", schedule="economy", temperature=0.7))
+    assert runtime is not None
+    backend = MinimalBackend()
+    runtime.backends = {role: backend for role in runtime.backends}
+    row = get_ablation("full")
+    for repeat in (0, 2):
+        config = RunConfig(suite="chain-3", episodes=1, repeat=repeat)
+        master = row.master_for(config, 1.0, runtime=runtime)
+        backend.requests.clear()
+        master.planner.decompose("go to the red ball, then the blue key", [])
+        seeds = {r.decoding.seed for r in backend.requests}
+        temperatures = {r.decoding.temperature for r in backend.requests}
+        assert seeds == {repeat} and temperatures == {0.7}

@@ -40,7 +40,6 @@ from maconav.config import LLMConfig, RunConfig
 from maconav.eval.custom_agents import AgentsError, custom_agents, install_agents
 from maconav.eval.llm_runtime import LLMRuntime
 from maconav.experience import Encoder, ExperienceBank, HashingEncoder, default_encoder
-from maconav.llm.types import Decoding
 from maconav.master import Master
 from maconav.types import Model
 
@@ -104,7 +103,7 @@ class Ablation:
         own agents in the roles they name."""
         master = self.build(config, step, bank=bank, writable=writable)
         if runtime is not None:
-            runtime.install(master)
+            runtime.install(master, repeat=config.repeat)
         install_agents(master, custom_agents(config))
         return master
 
@@ -284,8 +283,7 @@ def _baseline(module: str, llm: bool) -> NavigatorFactory:
         assert runtime is not None, "the harness checks requires_llm before building"
         return build(step, backend=runtime.backends["planner"],
                      ledger=runtime.ledger, max_reasks=runtime.config.max_reasks,
-                     decoding=Decoding(temperature=runtime.config.temperature,
-                                       max_tokens=runtime.config.max_tokens),
+                     decoding=runtime.decoding(config.repeat),
                      budget=config.master)
     return factory
 

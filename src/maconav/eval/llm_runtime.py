@@ -45,15 +45,20 @@ class LLMRuntime:
     ledger: CallLedger
     _clients: list[OpenAICompatibleClient] = field(default_factory=list)
 
-    def install(self, master: Master) -> None:
+    def decoding(self, repeat: int = 0) -> Decoding:
+        """The run's sampling settings; repeat ``r`` of ``eval --repeats`` samples with
+        seed ``r`` (repeat 0 is the plain run, seed 0), so repeats differ in sampling as
+        in perception noise when the temperature is above 0."""
+        return Decoding(temperature=self.config.temperature, max_tokens=self.config.max_tokens,
+                        seed=repeat)
+
+    def install(self, master: Master, repeat: int = 0) -> None:
         """Replace the Master's agents by LLM ones (its own become their fall-backs)."""
         master.ledger = self.ledger
         install_llm_agents(
             master, self.backends, self.ledger, schedule=self.config.schedule,
             max_reasks=self.config.max_reasks, vision=self.config.vision,
-            guard_steps=self.config.guard_steps,
-            decoding=Decoding(temperature=self.config.temperature,
-                              max_tokens=self.config.max_tokens))
+            guard_steps=self.config.guard_steps, decoding=self.decoding(repeat))
 
     def describe(self) -> dict[str, str]:
         """Role → "llm MODEL (SERVER)" for run manifests: no credentials, no query."""

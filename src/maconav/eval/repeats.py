@@ -4,8 +4,9 @@ and the spread across repeats.
 Repeat ``r`` runs the same episodes (same seeds: same scenes and instructions) with
 ``RunConfig.repeat = r``, which reseeds the perception noise (repeat 0 is the plain
 run), into ``OUT/repeat-<r>``. Rule-based agents are deterministic, so on a suite
-without noise the repeats agree exactly; LLM runs keep their decoding seed (the
-backends' ``Decoding.seed``) across repeats.
+without noise the repeats agree exactly. LLM runs sample with decoding seed ``r`` in
+repeat ``r`` (``Decoding.seed``; repeat 0 keeps seed 0, so its cassettes replay as a
+plain run's), which a server honours when the temperature is above 0.
 """
 
 from __future__ import annotations
