@@ -46,6 +46,11 @@ TYPICAL_SIZE: dict[str, tuple[float, float]] = {
     "wardrobe": (1.0, 0.5), "fume hood": (1.0, 0.5), "treadmill": (1.0, 0.5),
     "bench press": (1.0, 0.5), "sofa": (1.5, 0.5), "coffee table": (1.0, 0.5),
     "tv": (1.0, 0.5),
+    # small things, half a metre or less across: a row of them is so many of them
+    "chair": (0.5, 0.5), "swivel chair": (0.5, 0.5), "computer": (0.5, 0.5),
+    "printer": (0.5, 0.5), "microscope": (0.5, 0.5), "bin": (0.5, 0.5),
+    "potted plant": (0.5, 0.5), "water dispenser": (0.5, 0.5), "microwave": (0.5, 0.5),
+    "coffee machine": (0.5, 0.5), "locker": (0.5, 0.5),
 }
 
 
