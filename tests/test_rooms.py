@@ -169,6 +169,20 @@ def test_the_executor_heads_for_the_bin_in_the_named_room() -> None:
     assert room and all(executor.map.position(v)[1] <= 2 for v, _ in room)
 
 
+def test_a_room_that_will_not_hold_the_target_is_worth_less_to_search() -> None:
+    from maconav.agents.rooms import UNLIKELY
+
+    rooms = segment(_surroundings(PLAN))
+    kitchen, office, store = (2, 1), (5, 4), (8, 4)
+    assert rooms.search_worth(kitchen, "fridge", None) > 0.9  # as likely as the room is a kitchen
+    assert rooms.search_worth(kitchen, "desk", None) < 0.5  # desks are not kitchen things
+    assert rooms.search_worth(kitchen, "desk", None) >= UNLIKELY
+    assert rooms.search_worth(kitchen, "bin", "the office") == UNLIKELY  # named elsewhere
+    assert rooms.search_worth(store, "desk", None) == 1.0  # nothing seen there yet
+    assert rooms.search_worth((4, 3), "desk", None) == 1.0  # a doorway is in no room
+    assert rooms.search_worth(office, None, "the office") == 1.0
+
+
 def test_an_unreported_state_is_undecided_until_the_detector_shows_it_reports_states() -> None:
     around = _surroundings(PLAN)
     evidence = Evidence(around)

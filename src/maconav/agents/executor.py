@@ -22,18 +22,21 @@ from dataclasses import dataclass, field
 
 from maconav.agents.qualifiers import Evidence
 from maconav.agents.relations import Surroundings
+from maconav.agents.rooms import RoomMap, segment
 from maconav.agents.search import LevelSearch, State
 from maconav.map import HEADINGS, CellStatus, GeoTopoMap
 from maconav.types import (
     Action,
     ActionOutcome,
     ActionProposal,
+    LandmarkSpec,
     OutcomeStatus,
     Pose,
     SceneDescription,
     StepRecord,
     Subtask,
 )
+from maconav.vocabulary import NOUNS
 
 #: Lattice step per odometry heading index (0 = +x, 1 = +y, 2 = −x, 3 = −y).
 _OPEN = (CellStatus.FREE, CellStatus.PASSABLE)
@@ -107,6 +110,7 @@ class MapExecutor:
         self._presses = 0
         self._version = 0  # map updates so far
         self._goal_cache: dict[tuple[int, str], tuple[tuple[int, ...], set[State]]] = {}
+        self._rooms: tuple[int, RoomMap] | None = None  # segmented at this map version
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
@@ -302,7 +306,7 @@ class MapExecutor:
             search = self._searcher(start, forbidden, certain, priced=False)
             dist, parent = search.dist, search.parent
         frontiers = [v for v in self.map.frontiers() if v != start[0] or forbidden]
-        gains = self._frontier_gains(frontiers)
+        gains = self._by_room(subtask.landmark, self._frontier_gains(frontiers))
         self._settle(search, gains)
         options = [(self._option_cost(s, dist, gains), s)
                    for s in dist if s[0] in gains and s != start]
@@ -371,6 +375,18 @@ class MapExecutor:
                 best = max(best, sizes[label[cell]])
             gains[v] = best
         return gains
+
+    def _by_room(self, spec: LandmarkSpec, gains: dict[int, int]) -> dict[int, int]:
+        """An indoor target's frontier gains, scaled by what the room each frontier is in
+        is worth searching (:meth:`~maconav.agents.rooms.RoomMap.search_worth`): the wardrobe
+        is sought past the kitchen, not in it. Other targets' gains are as they were."""
+        if spec.room is None and spec.label not in NOUNS:
+            return gains
+        if self._rooms is None or self._rooms[0] != self._version:
+            self._rooms = (self._version, segment(Surroundings.from_map(self.map)))
+        rooms = self._rooms[1]
+        return {v: round(g * rooms.search_worth(self.map.lattice(v), spec.label, spec.room))
+                for v, g in gains.items()}
 
     def _unknown(self, cell: tuple[int, int]) -> bool:
         u = self.map.vertex_of(*cell)

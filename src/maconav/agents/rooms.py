@@ -40,6 +40,8 @@ from maconav.vocabulary import DOOR_LABELS, NOUNS, is_door
 
 MAX_DOORWAY = 3
 CONFIDENT = 0.6
+#: What exploring a room that will not hold the target is worth (:meth:`RoomMap.search_worth`).
+UNLIKELY = 0.25
 UNKNOWN = "unknown"
 _SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
 #: Things that are no room content: the room's own boundary and its openings.
@@ -187,6 +189,23 @@ class RoomMap:
                                 and sum(segment.objects.values()) >= 2):
             return False
         return None
+
+    def search_worth(self, cell: Cell, category: str | None, room: str | None) -> float:
+        """What exploring on from ``cell`` is worth when looking for ``category`` (in
+        ``room``), from the room it is in: 1 where that room is unseen or may well hold
+        it; :data:`UNLIKELY` where the room is confidently not the one named; down to
+        that where the kinds the room may be rarely hold the category (the table's
+        expected counts, capped at one)."""
+        segment = self.segment_at(cell)
+        if segment is None or not segment.posterior:
+            return 1.0
+        if room is not None and self.in_room(cell, room) is False:
+            return UNLIKELY
+        if category is None:
+            return 1.0
+        expected = sum(p * min(1.0, _BY_NAME[k].typical.get(category, 0.0))
+                       for k, p in segment.posterior.items())
+        return UNLIKELY + (1.0 - UNLIKELY) * expected
 
     def cells_of(self, room: str) -> list[Cell]:
         """Cells of the segments confidently of the kind ``room`` names."""
