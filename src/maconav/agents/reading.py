@@ -352,9 +352,10 @@ def read_clauses(instruction: str) -> list[Clause]:
                     continue  # "dance a little"; "make a stop at the fridge"
                 m = Mention("object", m.start, m.end, m.words, m.determiner)  # "the plant"
         if m.kind == "one":
-            m = _one(m, drafts)
-            if m is None:
+            another = _one(m, drafts)
+            if another is None:
                 continue
+            m = another
         if m.kind == "fixture" and m.words[-1] == "window" and verb is not None \
                 and not {"is", "are", "was"} & set(_verb_phrase(gap)):
             m = Mention("object", m.start, m.end, m.words, m.determiner)  # "stop by the window"
