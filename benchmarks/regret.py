@@ -30,7 +30,7 @@ import statistics
 from collections import Counter
 from typing import Any
 
-from maconav.config import RunConfig
+from maconav.config import RunConfig, load_config
 from maconav.eval.ablation_rows import get_ablation
 from maconav.eval.metrics import episode_metrics
 from maconav.tasks.oracle import oracle_for, shortest_plan
@@ -84,9 +84,12 @@ def _given_up(steps: list[StepRecord], t: int) -> bool:
     return False
 
 
-def episode_regret(suite_name: str, seed: int, ablation: str = "full") -> dict[str, Any]:
+def episode_regret(suite_name: str, seed: int, ablation: str = "full",
+                   config: RunConfig | None = None) -> dict[str, Any]:
+    """``config`` (its executor settings) defaults to the stack's defaults."""
     suite = get_suite(suite_name)
-    config = RunConfig(suite=suite_name, ablation=ablation)
+    config = (config or RunConfig()).model_copy(update={"suite": suite_name,
+                                                         "ablation": ablation})
     navigator = get_ablation(ablation).navigator_for(config, suite.cell_size)
     with suite.make_robot(seed) as robot:
         robot.reset()
@@ -133,6 +136,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--seed-offset", type=int, default=0)
     parser.add_argument("--ablation", default="full")
+    parser.add_argument("--config", help="TOML run configuration (e.g. its [executor] "
+                        "table); $MACONAV_* variables apply as in maconav eval")
     parser.add_argument("--json-out", help="write every episode's breakdown here")
     parser.add_argument("--summarise", metavar="FILE", help="summarise a --json-out file")
     args = parser.parse_args()
@@ -144,7 +149,8 @@ def main() -> None:
             "ablation", args.ablation)
         args.seed_offset, args.episodes = episodes[0]["seed"], len(episodes)
     else:
-        episodes = [episode_regret(args.suite, seed, args.ablation)
+        config = load_config(args.config)
+        episodes = [episode_regret(args.suite, seed, args.ablation, config)
                     for seed in range(args.seed_offset, args.seed_offset + args.episodes)]
     summary = summarise(episodes)
     print(f"{args.suite} ({args.ablation}), seeds {args.seed_offset}.."

@@ -45,6 +45,7 @@ class ExecutorConfig(Model):
     gain_weight: float = Field(default=0.5, ge=0)
     commitment: float = Field(default=4.0, ge=0)
     patience: int = Field(default=4, ge=0)
+    door_bonus: float = Field(default=0.0, ge=0)
 
 
 StructuredMode = Literal["json_schema", "json_object_schema", "tools", "prompt"]

@@ -78,10 +78,14 @@ class MapExecutor:
         gain_weight: float = 0.5,
         commitment: float = 4.0,
         patience: int = 4,
+        door_bonus: float = 0.0,
     ) -> None:
         """``gain_*`` weigh a frontier by the unknown region behind it (in actions per cell,
         capped); ``commitment`` is the bonus, in actions, for keeping the last frontier;
-        ``patience`` is how many times the robot turns to look again before it gives up.
+        ``patience`` is how many times the robot turns to look again before it gives up;
+        ``door_bonus`` is the bonus, in actions, of a closed door on the frontier while
+        the target's room or place is not named (door-first exploration: standing in a
+        doorway shows the room behind it; 0, the default, turns it off).
         Edges that memory or a veto marked risky cost their expected probe (see
         :func:`probe_cost`)."""
         self.step = step
@@ -89,6 +93,8 @@ class MapExecutor:
         self.gain_weight = gain_weight
         self.commitment = commitment
         self.patience = patience
+        self.door_bonus = door_bonus
+        self._doors_first = False  # the door bonus applies to the subtask being planned
         self._looks = 0
         self._explore_goal: int | None = None
         # (from, into) → P(the cell "into" is blocked); directed, so that leaving a
@@ -302,6 +308,7 @@ class MapExecutor:
             search = self._searcher(start, forbidden, certain, priced=False)
             dist, parent = search.dist, search.parent
         frontiers = [v for v in self.map.frontiers() if v != start[0] or forbidden]
+        self._doors_first = subtask.landmark.place is None and subtask.landmark.room is None
         gains = self._frontier_gains(frontiers)
         self._settle(search, gains)
         options = [(self._option_cost(s, dist, gains), s)
@@ -316,17 +323,20 @@ class MapExecutor:
     def _option_cost(self, state: State, dist: dict[State, float],
                      gains: dict[int, int]) -> float:
         """What exploring towards ``state`` (on a frontier vertex) is worth: its distance,
-        less the weighted gain and the commitment bonus."""
+        less the weighted gain, the commitment bonus and (a closed door) the door bonus."""
+        door = self._doors_first and self.map.status(state[0]) is CellStatus.PASSABLE
         return dist[state] - self.gain_weight * gains[state[0]] - (
-            self.commitment if state[0] == self._explore_goal else 0.0)
+            self.commitment if state[0] == self._explore_goal else 0.0) - (
+            self.door_bonus if door else 0.0)
 
     def _settle(self, search: LevelSearch, gains: dict[int, int]) -> None:
         """Expand ``search`` until no state it has not found could be a cheaper exploring
         option than one it has: those are at least ``level + 1`` actions away and earn at
-        most the largest gain and the commitment bonus."""
+        most the largest gain, the commitment bonus and the door bonus."""
         if search.done or not gains:
             return
-        bonus = self.gain_weight * max(gains.values()) + self.commitment
+        bonus = self.gain_weight * max(gains.values()) + self.commitment + (
+            self.door_bonus if self._doors_first else 0.0)
         best = min((self._option_cost(s, search.dist, gains) for s in search.dist
                     if s[0] in gains and s != search.start), default=math.inf)
         while not search.done and search.level + 1 - bonus <= best:

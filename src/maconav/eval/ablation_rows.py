@@ -152,7 +152,7 @@ class Ablation:
         if not on.executor:
             kind = ReactiveExecutor
         return kind(step=step, gain_cap=ex.gain_cap, gain_weight=ex.gain_weight,
-                    commitment=ex.commitment, patience=ex.patience)
+                    commitment=ex.commitment, patience=ex.patience, door_bonus=ex.door_bonus)
 
     def _global(self) -> GlobalReflector | None:
         on = self.switches
