@@ -41,12 +41,14 @@ class CheckedExecutor(MapExecutor):
         return search
 
 
-@pytest.mark.parametrize(("suite", "seed"), [("chain-3", 0), ("babyai-gotoseq", 1),
-                                             ("hazard-mixed", 2)])
-def test_early_stopping_search_plans_as_the_full_one(suite: str, seed: int) -> None:
+@pytest.mark.parametrize(("suite", "seed", "door_bonus"), [
+    ("chain-3", 0, 0.0), ("babyai-gotoseq", 1, 0.0), ("hazard-mixed", 2, 0.0),
+    ("babyai-gotoseq", 1, 10.0)])  # the bound counts the door bonus
+def test_early_stopping_search_plans_as_the_full_one(suite: str, seed: int,
+                                                     door_bonus: float) -> None:
     s = get_suite(suite)
     master = get_ablation("full").build(RunConfig(suite=suite), s.cell_size)
-    master.executor = executor = CheckedExecutor()
+    master.executor = executor = CheckedExecutor(door_bonus=door_bonus)
     with s.make_robot(seed) as robot:
         robot.reset()
         record = master.run_episode(robot, robot.env.mission)
