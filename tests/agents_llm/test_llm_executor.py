@@ -92,6 +92,17 @@ def test_choosing_another_vertex_plans_the_way_there(scene: Scene, ledger: CallL
     assert proposal.action is not Action.STOP and "chosen by the model: farther" in proposal.reason
 
 
+def test_a_copied_reason_is_not_passed_on_but_the_vertex_is_kept(scene: Scene,
+                                                                  ledger: CallLedger) -> None:
+    backend = FunctionBackend(lambda r: reply(reason="<why this vertex, in a few words>",
+                                              vertex=offered(r)[-1]))
+    proposal = llm(backend, scene, ledger).decide(scene.subtask, scene.description, [])
+    assert proposal.target_vertex == offered(backend.requests[0])[-1]
+    assert "why this vertex" not in proposal.reason and "copied" in proposal.reason
+    (record,) = ledger.records
+    assert record.status == "ok" and "copies the prompt's example" in (record.note or "")
+
+
 def test_a_vertex_that_was_not_offered_is_reasked(scene: Scene, ledger: CallLedger) -> None:
     def hallucinate_once(request: ChatRequest) -> str:
         if len(backend.requests) == 1:

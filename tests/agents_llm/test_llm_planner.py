@@ -157,6 +157,14 @@ def test_done_needs_the_model_and_the_evidence_rule(model_done: bool, progress: 
     assert verdict.evidence.startswith("red ball 2" if early else "ball (rule: ")
 
 
+def test_copied_evidence_is_not_passed_on_but_the_verdict_is_kept() -> None:
+    answer = reply(evidence="<what you relied on, in a few words>", progress=100, done=True)
+    verdict, _, ledger = verify(answer, 1.0)
+    assert verdict.done and "relied on" not in verdict.evidence
+    assert verdict.evidence.startswith("(the model copied the prompt's example) (rule: ")
+    assert "copies the prompt's example" in (ledger.records[-1].note or "")
+
+
 def test_verification_falls_back_to_the_rule() -> None:
     verdict, _, ledger = verify("maybe", 1.0)
     assert verdict == RuleBasedPlanner(evidence=1).verify(BALL, scene(1.0), [])

@@ -93,3 +93,15 @@ def test_the_rule_based_review_is_the_fallback() -> None:
     found, ledger = review(FunctionBackend(lambda r: "[]"))
     assert found == RuleBasedGlobalReflector().review(history(), INSTRUCTION, "FAILED")
     assert ledger.totals().fallbacks == 1
+
+
+def test_a_lesson_copied_from_the_prompts_example_is_rejected_not_stored() -> None:
+    copied = lesson("unseen obstacle", why="<what the incident shows, in a few words>",
+                    correction="<what to do instead next time>")
+    found, ledger = review(FunctionBackend(
+        lambda r: reply(collisions=[copied], stuck=[], passages=[])))
+    assert found == RuleBasedGlobalReflector().review(history(), INSTRUCTION, "FAILED")
+    assert [(r.status, r.failure) for r in ledger.records] == [
+        ("reask", "grounding"), ("reask", "grounding"), ("error", "grounding"),
+        ("fallback", "grounding")]
+    assert ledger.totals().rejected == 3

@@ -14,7 +14,9 @@ choosing it returns its proposal unchanged.
 An answer must be grounded: when the subtask's target is on the map (a target stand is
 offered), a frontier does not bring the robot closer and is rejected (re-asked, then
 the map executor answers). The offered vertices exclude the robot's own (a zero-cost
-move is Stop), so a choice always moves it.
+move is Stop), so a choice always moves it. A reason that copies the prompt's example
+explains nothing: the vertex is kept, the reason is not passed on (the call record
+notes it).
 
 A progress guard watches where accepted choices lead. A step driven by the model's
 choice (not the map executor's own) that reaches no new vertex and brings no target
@@ -38,6 +40,7 @@ from pydantic import Field, create_model
 
 from maconav.agents.executor import MapExecutor
 from maconav.agents.llm.asking import BENCH_AFTER, Asker
+from maconav.agents.llm.grounding import COPIED, own_text
 from maconav.agents.llm.prompts import bullets, heading, load_prompt, point, step_line, subtask_text
 from maconav.agents.llm.schedule import Schedule
 from maconav.agents.llm.schemas import Answer, Short, one_of
@@ -279,7 +282,10 @@ class LLMExecutor:
         guard.driven = answer is not None and answer.vertex != base.target_vertex
         if answer is None:
             return base
-        return self._go(base, routes, options, answer.vertex, answer.reason)
+        reason = own_text("executor", answer, "reason")
+        if reason is None:
+            self.asker.annotate("the reason copies the prompt's example; the vertex is kept")
+        return self._go(base, routes, options, answer.vertex, reason or COPIED)
 
     @staticmethod
     def _offered(base: ActionProposal, options: dict[int, Option]) -> list[int]:

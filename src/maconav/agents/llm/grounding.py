@@ -228,3 +228,17 @@ def copy_problem(prompt: str, answer: BaseModel) -> str | None:
         return (f"{', '.join(copied)} repeats the prompt's example word for word: say what "
                 "this situation shows")
     return None
+
+
+#: What stands for a free-text field that copied the prompt's example (see :func:`own_text`).
+COPIED = "(the model copied the prompt's example)"
+
+
+def own_text(prompt: str, answer: BaseModel, field: str) -> str | None:
+    """``answer``'s free-text ``field``, or None when it copies prompt ``prompt``'s example.
+
+    For answers whose decision is grounded by other checks (the executor's vertex, the
+    verifier's verdict) and whose text only explains it: the decision is used, a copied
+    explanation is not passed on as the model's.
+    """
+    return None if field in copied_fields(prompt, answer) else str(getattr(answer, field))

@@ -26,6 +26,8 @@ rule, which stays a guard against a model that calls a subtask done too early:
   evidence, and if it still denies, the rule verifies that subtask alone (booked as
   ``guarded``);
 - ``progress`` = 1 when done, else the smaller of the model's and the rule's;
+- ``evidence`` that copies the prompt's example is not passed on (the call record notes
+  it; the verdict stands, as the rule guards it);
 - on a fall-back, or when the economy schedule skips the call (the rule says not
   done, so no answer could complete the subtask), the rule's verdict is returned.
 
@@ -50,7 +52,7 @@ from pydantic import Field, create_model
 from pydantic.json_schema import SkipJsonSchema
 
 from maconav.agents.llm.asking import BENCH_AFTER, Asker
-from maconav.agents.llm.grounding import plan_differences, plan_problem
+from maconav.agents.llm.grounding import COPIED, own_text, plan_differences, plan_problem
 from maconav.agents.llm.prompts import (
     bullets,
     heading,
@@ -328,8 +330,11 @@ class LLMPlanner:
         else:
             self._denied = (-1, 0)
         done = answer.done and guard.done
+        evidence = own_text("planner_verify", answer, "evidence")
+        if evidence is None:
+            self.asker.annotate("the evidence copies the prompt's example; the verdict is kept")
         return Verification(progress=1.0 if done else min(answer.progress / 100, guard.progress),
-                            done=done, evidence=f"{answer.evidence} (rule: {guard.evidence})")
+                            done=done, evidence=f"{evidence or COPIED} (rule: {guard.evidence})")
 
     def messages(self, subtask: Subtask, description: SceneDescription,
                  history: Sequence[StepRecord], guard: Verification) -> list[Message]:

@@ -9,6 +9,9 @@ enum of the causes memory and the metrics understand), why, and the corrective
 action. Features, F_err, a_err, the trajectory and the encounter id stay the
 sensor-derived ones, so that memory retrieves the lesson in the same situation.
 Incident numbers and causes are enums per kind, so an answer is valid or re-asked.
+A lesson whose ``why`` or ``correction`` copies the prompt's example is rejected
+(re-asked, then the rule-based lessons are kept): memory would store it, and later
+episodes read it back as a hint.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 from pydantic import Field, create_model
 
 from maconav.agents.llm.asking import BENCH_AFTER, Asker
+from maconav.agents.llm.grounding import copy_problem
 from maconav.agents.llm.prompts import bullets, load_prompt, point
 from maconav.agents.llm.schemas import Answer, Short, one_of
 from maconav.agents.reflection import (
@@ -100,7 +104,8 @@ class LLMGlobalReflector:
                for kind in ("collisions", "stuck", "passages")}
         answer = self.asker.ask(self.messages(history, instruction, outcome, incidents),
                                 review_answer_model(ids["collisions"], ids["stuck"],
-                                                    ids["passages"]))
+                                                    ids["passages"]),
+                                ground=lambda a: copy_problem("global_reflector", a))
         if answer is None:
             return incidents
         kept: dict[int, Experience] = {}
