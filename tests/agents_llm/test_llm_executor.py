@@ -167,3 +167,20 @@ def test_the_guard_warns_then_hands_over_after_idle_model_driven_steps() -> None
     # steps the map executor chose are not the model's to answer for
     rules = _Guard()
     assert [rules.observe(0, v, 5.0, steps=1) for v in [1, 1, 1]] == ["", "", ""]
+
+
+def test_the_guard_charges_choices_dearer_than_the_map_executors_own() -> None:
+    from maconav.agents.llm.executor import _Guard
+
+    guard = _Guard()
+    said = []
+    for here, extra in [(1, 5.0), (2, 4.0), (3, 0.0), (4, 9.0), (5, -3.0)]:
+        said.append(guard.observe(0, here, 5.0, steps=8))  # always new ground
+        guard.driven = True
+        guard.charge(extra)
+    # 9 extra actions by the third step: warn; 18 by the fifth (a cheaper choice earns
+    # nothing back): hand over
+    assert said == ["", "", "warn", "", "hand over"]
+    assert "cost 18 actions more" in guard.evidence() and guard.costly
+    # a new subtask starts from nothing
+    assert guard.observe(1, 7, 5.0, steps=8) == "" and not guard.costly

@@ -22,8 +22,11 @@ A progress guard watches where accepted choices lead. A step driven by the model
 choice (not the map executor's own) that reaches no new vertex and brings no target
 stand closer is idle; after ``guard_steps`` idle steps on one subtask the model is
 asked again with that evidence (the vertices it went through), and after as many more
-the subtask is handed to the map executor (booked as ``guarded``), so a weak model
-costs a few steps, not the step budget.
+the subtask is handed to the map executor (booked as ``guarded``). New ground can be
+bought dearly too (a model that sends the robot to far frontiers one after the other):
+each accepted choice is charged what its way costs beyond the map executor's own, and
+``guard_steps`` extra actions on one subtask warn, twice as many hand it over. Either
+way a weak model costs a few steps, not the step budget.
 
 ``alternative`` (after a veto), ``choose``, ``note_risk`` and ``on_mismatch``
 are the map executor's.
@@ -138,22 +141,36 @@ class _Guard:
         self._warned = False
         self._best = math.inf
         self._trail: list[int] = []
+        self._excess = 0.0  # actions the model's choices cost beyond the map executor's
+        self._costly = False
+
+    @property
+    def costly(self) -> bool:
+        """Did the excess, not idleness, raise the last alarm?"""
+        return self._costly
+
+    def charge(self, extra: float) -> None:
+        """The model's accepted choice costs ``extra`` actions more than the map
+        executor's own way (nothing when it costs less)."""
+        self._excess += max(0.0, extra)
 
     def observe(self, subtask: int, here: int, nearest: float, steps: int) -> str:
         """Book the step that led here: "" (carry on), "warn" or "hand over"."""
         if subtask != self._subtask:
             self._subtask, self._idle, self._warned, self._best = subtask, 0, False, math.inf
-            self._trail = []
+            self._trail, self._excess = [], 0.0
         progress = here not in self.visited or nearest < self._best
         self.visited.add(here)
         self._best = min(self._best, nearest)
         self._trail = [*self._trail, here][-steps:]
-        if progress or not self.driven:
-            self._idle = 0 if progress else self._idle
-            return ""
-        self._idle += 1
-        if self._idle < steps:
-            return ""
+        self._costly = self._excess >= steps * (2 if self._warned else 1)
+        if not self._costly:
+            if progress or not self.driven:
+                self._idle = 0 if progress else self._idle
+                return ""
+            self._idle += 1
+            if self._idle < steps:
+                return ""
         self._idle = 0
         if self._warned:
             return "hand over"
@@ -164,6 +181,9 @@ class _Guard:
         self.handed.add(subtask)
 
     def evidence(self) -> str:
+        if self._costly:
+            return (f"your choices cost {self._excess:.0f} actions more than the nearest "
+                    f"ways to new ground or the target")
         trail = " → ".join(f"v{v}" for v in self._trail)
         return (f"{len(self._trail)} steps reached no new vertex and no closer target "
                 f"stand ({trail})")
@@ -272,8 +292,9 @@ class LLMExecutor:
             return self._go(base, routes, options, following, "")
         messages = self.messages(subtask, description, history, base, options)
         if warning:
+            verdict = "were dear" if guard.costly else "led nowhere"
             messages.append(Message.user(
-                f"Your recent choices led nowhere: {guard.evidence()}. Choose a vertex that "
+                f"Your recent choices {verdict}: {guard.evidence()}. Choose a vertex that "
                 "reaches new ground or brings the robot closer to the target."))
         answer = self.asker.ask(messages, move_answer_model(tuple(offered)),
                                 ground=lambda a: _move_problem(a, options, targets))
@@ -282,6 +303,8 @@ class LLMExecutor:
         guard.driven = answer is not None and answer.vertex != base.target_vertex
         if answer is None:
             return base
+        if guard.driven and answer.vertex in options and base.target_vertex in options:
+            guard.charge(options[answer.vertex].actions - options[base.target_vertex].actions)
         reason = own_text("executor", answer, "reason")
         if reason is None:
             self.asker.annotate("the reason copies the prompt's example; the vertex is kept")
