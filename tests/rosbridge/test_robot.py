@@ -158,7 +158,8 @@ def test_silent_link_mid_move_is_stale_feedback(server) -> None:
             server.faults.silent = True
 
         threading.Thread(target=silence).start()
-        with pytest.raises(RobotError, match="stale feedback: the last /odom message"):
+        # a silent link starves every topic: whichever the watchdog finds stale first
+        with pytest.raises(RobotError, match="stale feedback: the last /(odom|imu) message"):
             robot.execute(Action.MOVE_FORWARD)
         detected = time.monotonic() - cut[0]
         print(f"\nsilent link detected after {detected * 1000:.0f} ms")
