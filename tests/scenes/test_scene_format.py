@@ -112,4 +112,5 @@ def test_parse_errors_are_one_line(tmp_path) -> None:
 def test_examples_directory_has_the_files() -> None:
     names = sorted(p.name for p in EXAMPLES.glob("*.toml"))
     assert names == ["broken_overlap.toml", "broken_unknown_category.toml",
-                     "broken_unreachable.toml", "my_flat.toml", "my_lab.toml"]
+                     "broken_unreachable.toml", "my_flat.toml", "my_lab.toml",
+                     "my_office.toml"]
