@@ -55,6 +55,9 @@ def phrases(text: str) -> list[tuple[int, str, str]]:
      "running.",
      [(0, "go to", "window next to the grey desk"), (1, "go to", "idle treadmill"),
       (1, "go to", "running treadmill")]),
+    # a room entered through another room's door: the door between the two
+    ("Visit the bedroom, then return to the hallway via the bedroom door.",
+     [(0, "go to", "bedroom"), (1, "go to", "door into the hallway")]),
     ("Carry on into the prep room, see the sink there, then call it a day at the shelf.",
      [(0, "enter", "prep room"), (1, "go to", "sink in the prep room"),
       (2, "go to", "shelf")]),

@@ -534,6 +534,9 @@ def _place(draft: _Draft) -> LandmarkSpec:
     name = " ".join(draft.head.words)
     if through:  # "enter the lab through the glass door"
         door = _door(_Draft(through[0], "enter", "first", []))
+        if door.room is not None and door.room != name:  # "… via the bedroom door"
+            return door.model_copy(update={"room": name, "words": [
+                f"the {door.place} between the {door.room} and the {name}"]})
         return door.model_copy(update={"room": name, "words": []})
     if not draft.links:
         return LandmarkSpec(place="room", room=name)
