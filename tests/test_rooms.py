@@ -54,9 +54,9 @@ def _description(plan: list[str], pose: Pose) -> SceneDescription:
                 obstacles.append((float(x), float(y)))
             elif ch in ".+":
                 free.append((float(x), float(y)))
-            elif ch == "D":
+            elif ch in "DG":
                 passable.append((float(x), float(y)))
-                landmarks.append(_lm("door", "brown", x, y))
+                landmarks.append(_lm("door" if ch == "D" else "glass door", "brown", x, y))
             elif ch == "W":
                 obstacles.append((float(x), float(y)))
                 landmarks.append(_lm("window", None, x, y))
@@ -167,6 +167,28 @@ def test_the_executor_heads_for_the_bin_in_the_named_room() -> None:
             assert (x + dx, y + dy) == target
     room = executor.routes(_subtask("the kitchen", "enter"), pose).goals
     assert room and all(executor.map.position(v)[1] <= 2 for v, _ in room)
+
+
+def test_a_glass_door_is_the_glass_door_and_a_door_only_when_no_plain_one_may_be() -> None:
+    plan = [
+        "##########",
+        "#f..#..d.#",
+        "#m..G..c.#",
+        "#s..D..d.#",
+        "#...#....#",
+        "##########",
+    ]
+    evidence = Evidence(_surroundings(plan))
+    glass, plain = parse_object("the glass door into the office", "go through"), \
+        parse_object("the door into the office", "go through")
+    assert evidence.place_cells(glass) == ({(4, 2)}, set())
+    assert evidence.place_cells(plain) == ({(4, 3)}, set())
+    only_glass = Evidence(_surroundings([row.replace("D", "#") for row in plan]))
+    assert only_glass.place_cells(plain) == ({(4, 2)}, set())  # the only door there is
+    # a doorway beside a door is a doorway: its run ends at the door as at a wall
+    beside = Evidence(_surroundings([row.replace("D", "+") for row in plan]))
+    doorway = parse_object("the doorway into the office", "go through")
+    assert beside.place_cells(doorway) == ({(4, 3)}, set())
 
 
 def test_a_room_that_will_not_hold_the_target_is_worth_less_to_search() -> None:
