@@ -124,9 +124,9 @@ def test_an_ungrounded_model_costs_a_few_steps_not_the_episode() -> None:
         result = run_episode(run, 0, runtime=runtime)
         runtime.close()
     assert result.metrics.success and len(result.actions) <= 3 * result.oracle_actions
-    # a few wasted steps per subtask (seed 0: 167 against the rules' 155 since the indoor
-    # verifier's look-alike rules landed; 164 before)
-    assert len(result.actions) <= len(rules.actions) + 5 * 3
+    # a few wasted steps per subtask: four (seed 0: 167 against the rules' 155; seeds 0-4
+    # all take 12 more, benchmarks/ungrounded.py)
+    assert len(result.actions) <= len(rules.actions) + 4 * 3
     roles = result.llm
     assert roles["planner"].rejected > 0 and roles["observer"].rejected > 0
     assert roles["planner"].guarded == 3  # each subtask: a verifier that denies the evidence

@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 
 from maconav.agents.qualifiers import Evidence
 from maconav.agents.relations import Surroundings
-from maconav.agents.rooms import RoomMap, segment
 from maconav.agents.search import LevelSearch, State
 from maconav.map import HEADINGS, CellStatus, GeoTopoMap
 from maconav.types import (
@@ -116,7 +115,7 @@ class MapExecutor:
         self._presses = 0
         self._version = 0  # map updates so far
         self._goal_cache: dict[tuple[int, str], tuple[tuple[int, ...], set[State]]] = {}
-        self._rooms: tuple[int, RoomMap] | None = None  # segmented at this map version
+        self._seen: tuple[int, Evidence] | None = None  # the map's evidence at a version
 
     def reset(self, pose: Pose) -> None:
         self.map = GeoTopoMap(self.step)
@@ -392,11 +391,16 @@ class MapExecutor:
         is sought past the kitchen, not in it. Other targets' gains are as they were."""
         if spec.room is None and spec.label not in NOUNS:
             return gains
-        if self._rooms is None or self._rooms[0] != self._version:
-            self._rooms = (self._version, segment(Surroundings.from_map(self.map)))
-        rooms = self._rooms[1]
+        rooms = self._map_evidence().rooms
         return {v: round(g * rooms.search_worth(self.map.lattice(v), spec.label, spec.room))
                 for v, g in gains.items()}
+
+    def _map_evidence(self) -> Evidence:
+        """What the map shows, for qualifiers and rooms: built once per map update (the
+        rooms segmented when first asked for), shared by goals and exploration."""
+        if self._seen is None or self._seen[0] != self._version:
+            self._seen = (self._version, Evidence(Surroundings.from_map(self.map)))
+        return self._seen[1]
 
     def _unknown(self, cell: tuple[int, int]) -> bool:
         u = self.map.vertex_of(*cell)
@@ -501,7 +505,7 @@ class MapExecutor:
         except those the robot already faced without the verifier accepting them, as long
         as something is left to explore."""
         spec = subtask.landmark
-        evidence = Evidence(Surroundings.from_map(self.map)) \
+        evidence = self._map_evidence() \
             if spec.relation is not None or spec.room is not None or spec.state is not None \
             else None
         if spec.place is not None:
@@ -532,7 +536,7 @@ class MapExecutor:
         the undecided ones not tried yet. A place rules cannot tell (no cells) is a door
         sighting for a door, and nothing (explore) otherwise."""
         spec = subtask.landmark
-        evidence = evidence or Evidence(Surroundings.from_map(self.map))
+        evidence = evidence or self._map_evidence()
         cells = evidence.place_cells(spec)
         if cells is None:
             if spec.label is None:

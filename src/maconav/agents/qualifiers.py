@@ -98,9 +98,10 @@ class Evidence:
         while no plain door may be it."""
         kind = spec.place if spec.place in DOOR_KINDS else \
             "door" if spec.label == "door" else "doorway"
-        found = self._openings(_opening_rooms(spec), kind)
+        names = _opening_rooms(spec)
+        found = self._openings(names, kind)
         if kind == "door" and not any(found):
-            return self._openings(_opening_rooms(spec), "glass door")
+            return self._openings(names, "glass door")
         return found
 
     def _openings(self, names: list[str], kind: str) -> tuple[set[Cell], set[Cell]]:
