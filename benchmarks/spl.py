@@ -1,18 +1,24 @@
-"""SPL and time per step of the stack, BabyAI's bot and the oracle, on the same seeds.
+"""SPL and time per step of the stack, BabyAI's bot, the layout-aware searchers and the
+oracle, on the same seeds.
 
-Three rows in one run, so their ratios are measured rather than recalled:
+The rows of one run, so their ratios are measured rather than recalled:
 
 - ``full``: the rule-based MA-CoNav stack (no privileged information);
 - ``babyai-bot``: BabyAI's expert bot (PRIVILEGED: it reads the full grid and the
   instruction's ground truth; BabyAI object suites only);
+- ``layout-nearest`` and ``layout-expected``: the searchers of ``maconav.tasks.ceiling``
+  (PRIVILEGED floor plan, no knowledge of where the objects are): the SPL an agent would
+  reach if it knew the rooms and only had to find the targets;
 - ``oracle``: the shortest plan of ``maconav.tasks.oracle`` executed through the robot
   (PRIVILEGED; its SPL is 1 by definition, its time is the BFS that plans it).
 
-Each row is scored by the same judge. ``agent ms/step`` is the mean decision time per
-action (the agents' wall time, the bot's, or the oracle's search; one warm-up episode
-is run first and not counted) and ``env ms/step`` the robot's (observe + execute).
+Each row is scored by the same judge: planned rows are executed through the robot.
+``agent ms/step`` is the mean decision time per action (the agents' wall time, the
+bot's, or the planner's; one warm-up episode is run first and not counted) and
+``env ms/step`` the robot's (observe + execute).
 
     python benchmarks/spl.py --suite babyai-gotoseq --episodes 50
+    python benchmarks/spl.py --suite chain-3 --episodes 200 --rows full layout-expected
 """
 
 from __future__ import annotations
@@ -20,15 +26,24 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 from maconav.config import RunConfig
 from maconav.eval.metrics import episode_metrics
 from maconav.eval.runner import run_episode
+from maconav.robots.minigrid import MiniGridJudge
+from maconav.tasks.ceiling import ORDERS, layout_search_plan
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
+from maconav.types import Action
 
-ROWS = ("full", "babyai-bot")
+AGENT_ROWS = ("full", "babyai-bot")
+PLANNED_ROWS: dict[str, Callable[[MiniGridJudge], list[Action]]] = {
+    **{name: (lambda judge, order=order: layout_search_plan(judge, order))
+       for name, order in ORDERS.items()},
+    "oracle": shortest_plan,
+}
 
 
 def _row(name: str, spl: list[float], success: list[bool], actions: int, agents_s: float,
@@ -40,15 +55,16 @@ def _row(name: str, spl: list[float], success: list[bool], actions: int, agents_
             "env_ms_per_step": round(1000 * env_s / actions, 3)}
 
 
-def _oracle_episode(suite_name: str, seed: int) -> tuple[float, bool, int, float, float]:
-    """Plan the oracle's shortest episode and execute it through the robot."""
+def _planned_episode(suite_name: str, seed: int, planner: Callable[[MiniGridJudge],
+                     list[Action]]) -> tuple[float, bool, int, float, float]:
+    """Plan a privileged episode and execute it through the robot."""
     with get_suite(suite_name).make_robot(seed) as robot:
         robot.reset()
         judge = robot.judge
+        judge.oracle_actions = len(shortest_plan(judge))
         started = time.perf_counter()
-        plan = shortest_plan(judge)
+        plan = planner(judge)
         planned = time.perf_counter() - started
-        judge.oracle_actions = len(plan)
         started = time.perf_counter()
         for action in plan:
             robot.execute(action)
@@ -58,9 +74,10 @@ def _oracle_episode(suite_name: str, seed: int) -> tuple[float, bool, int, float
     return metrics.spl, metrics.success, metrics.NL, planned, executed
 
 
-def measure(suite_name: str, episodes: int, seed_offset: int) -> list[dict[str, Any]]:
+def measure(suite_name: str, episodes: int, seed_offset: int,
+            rows: list[str]) -> list[dict[str, Any]]:
     out = []
-    for name in ROWS:
+    for name in (r for r in rows if r in AGENT_ROWS):
         config = RunConfig(suite=suite_name, ablation=name, seed_offset=seed_offset)
         spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
         run_episode(config, 0)  # warm-up (lazy imports, caches), not counted
@@ -72,16 +89,18 @@ def measure(suite_name: str, episodes: int, seed_offset: int) -> list[dict[str, 
             agents_s += result.timing.agents_s
             env_s += result.timing.env_s
         out.append(_row(name, spl, success, actions, agents_s, env_s))
-    spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
-    for seed in range(seed_offset, seed_offset + episodes):
-        s, ok, n, planned, executed = _oracle_episode(suite_name, seed)
-        spl.append(s)
-        success.append(ok)
-        actions += n
-        agents_s += planned
-        env_s += executed
-    out.append(_row("oracle", spl, success, actions, agents_s, env_s))
-    return out
+    for name in (r for r in rows if r in PLANNED_ROWS):
+        spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
+        for seed in range(seed_offset, seed_offset + episodes):
+            s, ok, n, planned, executed = _planned_episode(suite_name, seed,
+                                                           PLANNED_ROWS[name])
+            spl.append(s)
+            success.append(ok)
+            actions += n
+            agents_s += planned
+            env_s += executed
+        out.append(_row(name, spl, success, actions, agents_s, env_s))
+    return sorted(out, key=lambda row: rows.index(row["row"]))
 
 
 def main() -> None:
@@ -89,17 +108,20 @@ def main() -> None:
     parser.add_argument("--suite", default="babyai-gotoseq")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--seed-offset", type=int, default=0)
+    parser.add_argument("--rows", nargs="+", default=[*AGENT_ROWS, *PLANNED_ROWS],
+                        choices=[*AGENT_ROWS, *PLANNED_ROWS],
+                        help="the rows to run, the first one the reference (default: all)")
     args = parser.parse_args()
-    rows = measure(args.suite, args.episodes, args.seed_offset)
+    rows = measure(args.suite, args.episodes, args.seed_offset, args.rows)
     stack = rows[0]
     print(f"{args.suite}, seeds {args.seed_offset}..{args.seed_offset + args.episodes - 1}")
-    print(f"{'row':>12} {'SR':>6} {'SPL':>6} {'NL':>7} {'agent ms/step':>14} "
-          f"{'env ms/step':>12} {'SPL vs full':>12} {'time vs full':>13}")
+    print(f"{'row':>16} {'SR':>6} {'SPL':>6} {'NL':>7} {'agent ms/step':>14} "
+          f"{'env ms/step':>12} {'SPL vs ' + stack['row']:>22} {'time vs ' + stack['row']:>23}")
     for row in rows:
-        print(f"{row['row']:>12} {row['SR']:6.3f} {row['SPL']:6.3f} {row['NL']:7.1f} "
+        print(f"{row['row']:>16} {row['SR']:6.3f} {row['SPL']:6.3f} {row['NL']:7.1f} "
               f"{row['agent_ms_per_step']:14.3f} {row['env_ms_per_step']:12.3f} "
-              f"{row['SPL'] / stack['SPL']:12.3f} "
-              f"{row['agent_ms_per_step'] / stack['agent_ms_per_step']:13.3f}")
+              f"{row['SPL'] / stack['SPL']:22.3f} "
+              f"{row['agent_ms_per_step'] / stack['agent_ms_per_step']:23.3f}")
     print(json.dumps(rows))
 
 
