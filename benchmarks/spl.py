@@ -19,6 +19,7 @@ bot's, or the planner's; one warm-up episode is run first and not counted) and
 
     python benchmarks/spl.py --suite babyai-gotoseq --episodes 50
     python benchmarks/spl.py --suite chain-3 --episodes 200 --rows full layout-expected
+    python benchmarks/spl.py --suite chain-3 --episodes 200 --rows layout-soonest --slack 40
 """
 
 from __future__ import annotations
@@ -33,17 +34,20 @@ from maconav.config import RunConfig
 from maconav.eval.metrics import episode_metrics
 from maconav.eval.runner import run_episode
 from maconav.robots.minigrid import MiniGridJudge
-from maconav.tasks.ceiling import ORDERS, layout_search_plan
+from maconav.tasks.ceiling import ORDERS, SoonestFound, layout_search_plan
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import Action
 
 AGENT_ROWS = ("full", "babyai-bot")
-PLANNED_ROWS: dict[str, Callable[[MiniGridJudge], list[Action]]] = {
-    **{name: (lambda judge, order=order: layout_search_plan(judge, order))
-       for name, order in ORDERS.items()},
-    "oracle": shortest_plan,
-}
+PLANNED_ROWS = (*ORDERS, "oracle")
+
+
+def _planner(name: str, slack: float) -> Callable[[MiniGridJudge], list[Action]]:
+    if name == "oracle":
+        return shortest_plan
+    order = SoonestFound(slack) if name == SoonestFound.name else ORDERS[name]
+    return lambda judge: layout_search_plan(judge, order)
 
 
 def _row(name: str, spl: list[float], success: list[bool], actions: int, agents_s: float,
@@ -74,8 +78,8 @@ def _planned_episode(suite_name: str, seed: int, planner: Callable[[MiniGridJudg
     return metrics.spl, metrics.success, metrics.NL, planned, executed
 
 
-def measure(suite_name: str, episodes: int, seed_offset: int,
-            rows: list[str]) -> list[dict[str, Any]]:
+def measure(suite_name: str, episodes: int, seed_offset: int, rows: list[str],
+            slack: float = SoonestFound().slack) -> list[dict[str, Any]]:
     out = []
     for name in (r for r in rows if r in AGENT_ROWS):
         config = RunConfig(suite=suite_name, ablation=name, seed_offset=seed_offset)
@@ -93,7 +97,7 @@ def measure(suite_name: str, episodes: int, seed_offset: int,
         spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
         for seed in range(seed_offset, seed_offset + episodes):
             s, ok, n, planned, executed = _planned_episode(suite_name, seed,
-                                                           PLANNED_ROWS[name])
+                                                           _planner(name, slack))
             spl.append(s)
             success.append(ok)
             actions += n
@@ -111,8 +115,10 @@ def main() -> None:
     parser.add_argument("--rows", nargs="+", default=[*AGENT_ROWS, *PLANNED_ROWS],
                         choices=[*AGENT_ROWS, *PLANNED_ROWS],
                         help="the rows to run, the first one the reference (default: all)")
+    parser.add_argument("--slack", type=float, default=SoonestFound().slack,
+                        help="the layout-soonest row's slack (see maconav.tasks.ceiling)")
     args = parser.parse_args()
-    rows = measure(args.suite, args.episodes, args.seed_offset, args.rows)
+    rows = measure(args.suite, args.episodes, args.seed_offset, args.rows, args.slack)
     stack = rows[0]
     print(f"{args.suite}, seeds {args.seed_offset}..{args.seed_offset + args.episodes - 1}")
     print(f"{'row':>16} {'SR':>6} {'SPL':>6} {'NL':>7} {'agent ms/step':>14} "
