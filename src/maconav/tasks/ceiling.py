@@ -14,10 +14,10 @@ MiniGrid room grid (every wall, door and room), not where the objects are:
 - otherwise a :class:`RoomOrder` picks the room to reveal next, the target taken to be
   equally likely in any room not revealed yet.
 
-Their SPL estimates the best an observation-only agent can reach: it is not a strict
-bound (an order that minimises the expected length need not maximise SPL, and no order
-here is proven the best), but an agent that does not know the layout has no way to do
-better than one that does, other than luck.
+Their SPL estimates the best an observation-only agent can reach. It is not a strict
+bound: an order that minimises the expected length need not maximise SPL, and no order
+here is proven the best. But an agent that does not know the layout has strictly less
+to go on than one that does.
 
 >>> from maconav.tasks.suites import get_suite
 >>> robot = get_suite("chain-3").make_robot(0)
