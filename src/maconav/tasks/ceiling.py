@@ -110,12 +110,11 @@ class FloorPlan:
             if door not in paths:
                 continue
             reveals: set[int] = set()
-            length, cell = -1, door
-            back: Cell | None = door
-            while back is not None:
-                cell = back
+            length = -1  # cells walked: the cells of the way less the start
+            cell: Cell | None = door
+            while cell is not None:
                 reveals |= self.rooms_at(cell)
-                back = paths[cell]
+                cell = paths[cell]
                 length += 1
             if best is None or length < best.length:
                 best = Trip(door, length, frozenset(reveals))
