@@ -34,7 +34,7 @@ from maconav.config import RunConfig
 from maconav.eval.metrics import episode_metrics
 from maconav.eval.runner import run_episode
 from maconav.robots.minigrid import MiniGridJudge
-from maconav.tasks.ceiling import ORDERS, SoonestFound, layout_search_plan
+from maconav.tasks.ceiling import ORDERS, FloorPlan, SoonestFound, layout_search_plan
 from maconav.tasks.oracle import shortest_plan
 from maconav.tasks.suites import get_suite
 from maconav.types import Action
@@ -80,6 +80,10 @@ def _planned_episode(suite_name: str, seed: int, planner: Callable[[MiniGridJudg
 
 def measure(suite_name: str, episodes: int, seed_offset: int, rows: list[str],
             slack: float = SoonestFound().slack) -> list[dict[str, Any]]:
+    if any(r in ORDERS for r in rows):  # refuse a level without rooms before any run
+        with get_suite(suite_name).make_robot(seed_offset) as robot:
+            robot.reset()
+            FloorPlan.from_judge(robot.judge)
     out = []
     for name in (r for r in rows if r in AGENT_ROWS):
         config = RunConfig(suite=suite_name, ablation=name, seed_offset=seed_offset)
@@ -118,7 +122,10 @@ def main() -> None:
     parser.add_argument("--slack", type=float, default=SoonestFound().slack,
                         help="the layout-soonest row's slack (see maconav.tasks.ceiling)")
     args = parser.parse_args()
-    rows = measure(args.suite, args.episodes, args.seed_offset, args.rows, args.slack)
+    try:
+        rows = measure(args.suite, args.episodes, args.seed_offset, args.rows, args.slack)
+    except ValueError as exc:  # e.g. a layout row on a level without a room grid
+        parser.error(str(exc))
     stack = rows[0]
     print(f"{args.suite}, seeds {args.seed_offset}..{args.seed_offset + args.episodes - 1}")
     print(f"{'row':>16} {'SR':>6} {'SPL':>6} {'NL':>7} {'agent ms/step':>14} "

@@ -4,7 +4,8 @@ targets are not (PRIVILEGED; for evaluation, like :mod:`maconav.tasks.oracle`).
 An agent that sees only what its views show pays twice on the way to a target it has
 not seen: for not knowing which room holds the target, and for not knowing the rooms.
 The searchers here pay only the first price. They are given the true floor plan of a
-MiniGrid room grid (every wall, door and room), not where the objects are:
+MiniGrid room grid (every wall, door and room; on hazard levels the glass panes too, as
+the oracle's passable cells leave them out), not where the objects are:
 
 - a room is revealed, with all it holds, the moment the searcher stands inside it or in
   one of its doorways (the four-view panorama from a doorway covers a BabyAI room), or
