@@ -128,16 +128,32 @@ def test_decoding_survives_arbitrary_garbage(pairs, data) -> None:
     real = [f for _, f in pairs]
     # Every real frame comes back, in order, unless garbage forged a frame (a header, a
     # length byte and a matching 8-bit sum) that swallowed the start of one: a forged
-    # frame spans 14 bytes, so it can hide at most one real frame.
-    forged = [g for g in out if g not in real]
-    missing, k = 0, 0
+    # frame spans 14 bytes, so it can hide at most one real frame. A forged frame may
+    # equal a real one (a frame cut short just before the next header, whose 0x55 then
+    # happens to be its sum), so it is counted as an output the matching leaves over.
+    missing, matched, k = 0, 0, 0
     for f in real:  # greedy in-order matching; a miss does not consume the output
         hit = next((i for i in range(k, len(out)) if out[i] == f), None)
         if hit is None:
             missing += 1
         else:
-            k = hit + 1
-    assert missing <= len(forged)
+            matched, k = matched + 1, hit + 1
+    forged = len(out) - matched
+    assert missing <= forged
     stats = decoder.stats
     assert stats.frames == len(out)
     assert stats.dropped_bytes + FRAME_SIZE * stats.frames + decoder.pending == len(stream)
+
+
+def test_a_frame_cut_short_can_forge_a_copy_of_itself() -> None:
+    """Found by the test above: a frame whose 8-bit sum is 0x55 (the header byte), cut
+    one byte short and followed by a real frame, reads as a whole copy of itself that
+    swallows the next frame's header. The next frame is lost; nothing else is."""
+    state = MotionState(count=0, linear_mmps=-9545, angular_mradps=-1938,
+                        lateral_mmps=-7901, steering_mrad=90)
+    after = EnableSerialControl(count=0, enable=0)
+    assert encode(state)[13] == 0x55
+    decoder = FrameDecoder()
+    out = decoder.feed(encode(state) + encode(state)[:13] + encode(after) + encode(after))
+    assert out == [state, state, after]
+    assert decoder.stats.frames == 3
