@@ -26,13 +26,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from collections.abc import Callable
 from typing import Any
 
 from maconav.config import RunConfig
-from maconav.eval.metrics import episode_metrics
+from maconav.eval.metrics import EpisodeMetrics, episode_metrics
 from maconav.eval.runner import run_episode
+from maconav.eval.stats import bootstrap_intervals
 from maconav.robots.minigrid import MiniGridJudge
 from maconav.tasks.ceiling import ORDERS, FloorPlan, SoonestFound, layout_search_plan
 from maconav.tasks.oracle import shortest_plan
@@ -50,17 +52,22 @@ def _planner(name: str, slack: float) -> Callable[[MiniGridJudge], list[Action]]
     return lambda judge: layout_search_plan(judge, order)
 
 
-def _row(name: str, spl: list[float], success: list[bool], actions: int, agents_s: float,
+def _row(name: str, metrics: list[EpisodeMetrics], agents_s: float,
          env_s: float) -> dict[str, Any]:
-    n = len(spl)
-    return {"row": name, "episodes": n, "SR": round(sum(success) / n, 3),
-            "SPL": round(sum(spl) / n, 3), "NL": round(actions / n, 1),
+    n, actions = len(metrics), sum(m.NL for m in metrics)
+    spl = [m.spl or 0.0 for m in metrics]
+    low, high = bootstrap_intervals(
+        [m.model_copy(update={"spl": s}) for m, s in zip(metrics, spl, strict=True)])["SPL"] \
+        or (math.nan, math.nan)
+    return {"row": name, "episodes": n, "SR": round(sum(m.success for m in metrics) / n, 3),
+            "SPL": round(sum(spl) / n, 3), "SPL_95": [round(low, 3), round(high, 3)],
+            "NL": round(actions / n, 1),
             "agent_ms_per_step": round(1000 * agents_s / actions, 3),
-            "env_ms_per_step": round(1000 * env_s / actions, 3)}
+            "env_ms_per_step": round(1000 * env_s / actions, 3), "spl_per_episode": spl}
 
 
 def _planned_episode(suite_name: str, seed: int, planner: Callable[[MiniGridJudge],
-                     list[Action]]) -> tuple[float, bool, int, float, float]:
+                     list[Action]]) -> tuple[EpisodeMetrics, float, float]:
     """Plan a privileged episode and execute it through the robot."""
     with get_suite(suite_name).make_robot(seed) as robot:
         robot.reset()
@@ -74,8 +81,7 @@ def _planned_episode(suite_name: str, seed: int, planner: Callable[[MiniGridJudg
             robot.execute(action)
         executed = time.perf_counter() - started
         metrics = episode_metrics(judge.report())
-    assert metrics.spl is not None
-    return metrics.spl, metrics.success, metrics.NL, planned, executed
+    return metrics, planned, executed
 
 
 def measure(suite_name: str, episodes: int, seed_offset: int, rows: list[str],
@@ -87,27 +93,23 @@ def measure(suite_name: str, episodes: int, seed_offset: int, rows: list[str],
     out = []
     for name in (r for r in rows if r in AGENT_ROWS):
         config = RunConfig(suite=suite_name, ablation=name, seed_offset=seed_offset)
-        spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
+        metrics, agents_s, env_s = [], 0.0, 0.0
         run_episode(config, 0)  # warm-up (lazy imports, caches), not counted
         for index in range(episodes):
             result = run_episode(config, index)
-            spl.append(result.metrics.spl or 0.0)
-            success.append(result.metrics.success)
-            actions += result.metrics.NL
+            metrics.append(result.metrics)
             agents_s += result.timing.agents_s
             env_s += result.timing.env_s
-        out.append(_row(name, spl, success, actions, agents_s, env_s))
+        out.append(_row(name, metrics, agents_s, env_s))
     for name in (r for r in rows if r in PLANNED_ROWS):
-        spl, success, actions, agents_s, env_s = [], [], 0, 0.0, 0.0
+        metrics, agents_s, env_s = [], 0.0, 0.0
         for seed in range(seed_offset, seed_offset + episodes):
-            s, ok, n, planned, executed = _planned_episode(suite_name, seed,
-                                                           _planner(name, slack))
-            spl.append(s)
-            success.append(ok)
-            actions += n
+            episode, planned, executed = _planned_episode(suite_name, seed,
+                                                          _planner(name, slack))
+            metrics.append(episode)
             agents_s += planned
             env_s += executed
-        out.append(_row(name, spl, success, actions, agents_s, env_s))
+        out.append(_row(name, metrics, agents_s, env_s))
     return sorted(out, key=lambda row: rows.index(row["row"]))
 
 
@@ -121,6 +123,7 @@ def main() -> None:
                         help="the rows to run, the first one the reference (default: all)")
     parser.add_argument("--slack", type=float, default=SoonestFound().slack,
                         help="the layout-soonest row's slack (see maconav.tasks.ceiling)")
+    parser.add_argument("--json-out", help="write the rows with every episode's SPL here")
     args = parser.parse_args()
     try:
         rows = measure(args.suite, args.episodes, args.seed_offset, args.rows, args.slack)
@@ -128,14 +131,18 @@ def main() -> None:
         parser.error(str(exc))
     stack = rows[0]
     print(f"{args.suite}, seeds {args.seed_offset}..{args.seed_offset + args.episodes - 1}")
-    print(f"{'row':>16} {'SR':>6} {'SPL':>6} {'NL':>7} {'agent ms/step':>14} "
+    print(f"{'row':>16} {'SR':>6} {'SPL':>6} {'SPL 95 %':>13} {'NL':>7} {'agent ms/step':>14} "
           f"{'env ms/step':>12} {'SPL vs ' + stack['row']:>22} {'time vs ' + stack['row']:>23}")
     for row in rows:
-        print(f"{row['row']:>16} {row['SR']:6.3f} {row['SPL']:6.3f} {row['NL']:7.1f} "
-              f"{row['agent_ms_per_step']:14.3f} {row['env_ms_per_step']:12.3f} "
+        low, high = row["SPL_95"]
+        print(f"{row['row']:>16} {row['SR']:6.3f} {row['SPL']:6.3f} {low:6.3f}–{high:<6.3f} "
+              f"{row['NL']:7.1f} {row['agent_ms_per_step']:14.3f} {row['env_ms_per_step']:12.3f} "
               f"{row['SPL'] / stack['SPL']:22.3f} "
               f"{row['agent_ms_per_step'] / stack['agent_ms_per_step']:23.3f}")
-    print(json.dumps(rows))
+    print(json.dumps([{k: v for k, v in row.items() if k != "spl_per_episode"} for row in rows]))
+    if args.json_out:
+        with open(args.json_out, "w", encoding="utf-8") as f:
+            json.dump({"suite": args.suite, "seed_offset": args.seed_offset, "rows": rows}, f)
 
 
 if __name__ == "__main__":
