@@ -55,10 +55,8 @@ def _planner(name: str, slack: float) -> Callable[[MiniGridJudge], list[Action]]
 def _row(name: str, metrics: list[EpisodeMetrics], agents_s: float,
          env_s: float) -> dict[str, Any]:
     n, actions = len(metrics), sum(m.NL for m in metrics)
-    spl = [m.spl or 0.0 for m in metrics]
-    low, high = bootstrap_intervals(
-        [m.model_copy(update={"spl": s}) for m, s in zip(metrics, spl, strict=True)])["SPL"] \
-        or (math.nan, math.nan)
+    spl = [m.spl or 0.0 for m in metrics]  # every row knows L*: no term is None
+    low, high = bootstrap_intervals(metrics)["SPL"] or (math.nan, math.nan)
     return {"row": name, "episodes": n, "SR": round(sum(m.success for m in metrics) / n, 3),
             "SPL": round(sum(spl) / n, 3), "SPL_95": [round(low, 3), round(high, 3)],
             "NL": round(actions / n, 1),

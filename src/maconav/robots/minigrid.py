@@ -25,9 +25,10 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+from collections.abc import Iterator
 
 import numpy as np
-from minigrid.core.world_object import Door
+from minigrid.core.world_object import Door, WorldObj
 from minigrid.envs.babyai.core.verifier import (
     ActionInstr,
     AfterInstr,
@@ -89,6 +90,23 @@ class OrderedInstr(Instr):
         while self._next < len(self.instrs) and self.instrs[self._next].verify(action) == "success":
             self._next += 1
         return "success" if self._next == len(self.instrs) else "continue"
+
+
+def visible_cells(env: MiniGridEnv) -> Iterator[tuple[WorldObj | None, int, int,
+                                                      tuple[int, int]]]:
+    """What the agent's view shows in its current heading, by MiniGrid's visibility rule
+    (walls and closed doors block): (object or None, cells ahead, cells to the left,
+    grid cell) for each visible cell."""
+    grid, vis = env.gen_obs_grid()
+    half = grid.width // 2
+    dx, dy = (int(v) for v in DIR_VEC[int(env.agent_dir)])
+    ax, ay = (int(v) for v in env.agent_pos)
+    for j in range(grid.height):
+        for i in range(grid.width):
+            if vis[i, j]:
+                ahead, aside = grid.height - 1 - j, half - i
+                yield (grid.get(i, j), ahead, aside,
+                       (ax + ahead * dx + aside * dy, ay + ahead * dy - aside * dx))
 
 
 def goto_groups(instr: Instr) -> list[list[GoToInstr]]:
@@ -323,34 +341,24 @@ class MiniGridRobot(RobotBase):
         return Views(pose=pose, views=views, turns_used=0)
 
     def _capture(self, direction: Direction, yaw: float) -> View:
-        grid, vis = self.env.gen_obs_grid()
-        size = grid.width
-        half = size // 2
-        dx, dy = DIR_VEC[int(self.env.agent_dir)]
-        ax, ay = (int(v) for v in self.env.agent_pos)
         perceive = getattr(self.env, "perceive_cell", None)
         detections: list[Detection] = []
         free: list[tuple[float, float]] = []
-        for j in range(grid.height):
-            for i in range(size):
-                if not vis[i, j]:
+        for thing, ahead, aside, cell in visible_cells(self.env):
+            percept = default_percept(thing)
+            if perceive is not None:  # hazard levels: glass, glare, …
+                percept = perceive(cell, percept, self._rng)
+            if self.noise is not None:
+                percept, error = self.noise.apply(percept, self._rng)
+                if error is not None:
+                    self.judge.noise_events.append((len(self.judge.actions), cell, error))
+            forward, left = float(ahead * self.step_m), float(aside * self.step_m)
+            if percept.label is None:
+                free.append((forward, left))
+                if percept.state is None:
                     continue
-                ahead, aside = size - 1 - j, half - i
-                percept = default_percept(grid.get(i, j))
-                cell = (ax + ahead * dx + aside * dy, ay + ahead * dy - aside * dx)
-                if perceive is not None:  # hazard levels: glass, glare, …
-                    percept = perceive(cell, percept, self._rng)
-                if self.noise is not None:
-                    percept, error = self.noise.apply(percept, self._rng)
-                    if error is not None:
-                        self.judge.noise_events.append((len(self.judge.actions), cell, error))
-                forward, left = float(ahead * self.step_m), float(aside * self.step_m)
-                if percept.label is None:
-                    free.append((forward, left))
-                    if percept.state is None:
-                        continue
-                detections.append(Detection(label=percept.label or "floor", color=percept.color,
-                                            state=percept.state, forward=forward, left=left))
+            detections.append(Detection(label=percept.label or "floor", color=percept.color,
+                                        state=percept.state, forward=forward, left=left))
         rgb = self._render_png() if self.include_rgb else None
         return View(direction=direction, yaw=math.atan2(math.sin(yaw), math.cos(yaw)),
                     detections=detections, free=free, rgb_png=rgb)

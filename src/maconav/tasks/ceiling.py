@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Protocol
 
-from maconav.robots.minigrid import DIR_VEC, MiniGridJudge
+from maconav.robots.minigrid import DIR_VEC, MiniGridJudge, visible_cells
 from maconav.tasks.oracle import Oracle
 from maconav.types import Action
 
@@ -250,27 +250,21 @@ class Sight:
     def cells(self, here: Cell) -> frozenset[Cell]:
         seen = self._cache.get(here)
         if seen is None:
-            seen = self._cache[here] = frozenset(self._look(here))
+            seen = self._cache[here] = self._look(here)
         return seen
 
-    def _look(self, here: Cell) -> Iterable[Cell]:
+    def _look(self, here: Cell) -> frozenset[Cell]:
         env = self._env
         saved = (env.agent_pos, env.agent_dir)
+        seen: set[Cell] = set()
         try:
             env.agent_pos = here
             for d in range(4):
                 env.agent_dir = d
-                grid, vis = env.gen_obs_grid()
-                half = grid.width // 2
-                dx, dy = (int(v) for v in DIR_VEC[d])
-                for j in range(grid.height):
-                    for i in range(grid.width):
-                        if vis[i, j]:
-                            ahead, aside = grid.height - 1 - j, half - i
-                            yield (here[0] + ahead * dx + aside * dy,
-                                   here[1] + ahead * dy - aside * dx)
+                seen.update(cell for *_, cell in visible_cells(env))
         finally:
             env.agent_pos, env.agent_dir = saved
+        return frozenset(seen)
 
 
 def layout_search_plan(judge: MiniGridJudge, order: RoomOrder) -> list[Action]:
